@@ -1,0 +1,281 @@
+"""Run configuration: every parameter of shared/MODEL.md, typed, with the paper's defaults, validated on load.
+
+A run is described by one TOML file with the sections ``[system]``, ``[model]``, ``[shear]``, ``[prepare]`` and
+``[run]``. Every key is optional; unknown sections or keys are an error that names them. A wrong value raises
+:class:`ConfigError` naming the parameter, its value and what is allowed.
+
+Derived quantities (all in reduced units d = m = kT_ref = 1, η0 in sqrt(m ε)/d²):
+
+    Pe = 6π η0 a³ γ̇ / kT = (3/4) π γ̇      (a = 1/2, η0 = kT = 1)
+    L  = (N π/6 / φ)^(1/3)                  (cubic box)
+    steps = round(strain / (rate Δt))       when ``steps = 0``
+    k_contact = 1e4 γ̇ sqrt(m kT)/d         (frictional contact stiffness, Mari et al.)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration value is not allowed; the message names the parameter, its value and the allowed range."""
+
+
+INTERACTION_RANGE = 1.5  # lubrication outer cutoff, centre–centre distance (d + h_out)
+
+
+def _check(name: str, value: Any, ok: bool, allowed: str) -> None:
+    if not ok:
+        raise ConfigError(f"{name} = {value!r} is not allowed: {allowed}")
+
+
+@dataclass
+class SystemConfig:
+    n_particles: int = 2048
+    volume_fraction: float = 0.54
+    seed: int = 1
+
+    def validate(self) -> None:
+        _check("system.n_particles", self.n_particles, isinstance(self.n_particles, int) and self.n_particles >= 2,
+               "an integer >= 2")
+        _check("system.volume_fraction", self.volume_fraction, 0.0 < self.volume_fraction < 0.64,
+               "0 < volume_fraction < 0.64 (random close packing)")
+        _check("system.seed", self.seed, isinstance(self.seed, int) and 0 <= self.seed < 2**63,
+               "an integer in [0, 2^63)")
+
+
+@dataclass
+class ModelConfig:
+    solvent_viscosity: float = 1.0
+    kT: float = 1.0
+    yukawa_A: float = 1000.0
+    yukawa_kappa: float = 100.0
+    yukawa_cutoff: float = 1.1  # centre–centre, in d
+    lubrication_inner_gap: float = 1e-4  # h_in, surface gap in d
+    lubrication_outer_gap: float = 0.5  # h_out, surface gap in d (cutoff at centre distance 1 + h_out)
+    lubrication: bool = True
+    brownian: bool = True
+    friction: bool = False
+    friction_coefficient: float = 1.0
+    contact_stiffness: float = 0.0  # 0: the paper's k = 1e4 γ̇ sqrt(m kT)/d
+
+    def validate(self) -> None:
+        _check("model.solvent_viscosity", self.solvent_viscosity, self.solvent_viscosity > 0, "> 0")
+        _check("model.kT", self.kT, self.kT >= 0, ">= 0 (0 switches Brownian forces off)")
+        _check("model.yukawa_A", self.yukawa_A, self.yukawa_A >= 0, ">= 0")
+        _check("model.yukawa_kappa", self.yukawa_kappa, self.yukawa_kappa > 0, "> 0")
+        _check("model.yukawa_cutoff", self.yukawa_cutoff, 1.0 < self.yukawa_cutoff <= INTERACTION_RANGE,
+               f"1 < cutoff <= {INTERACTION_RANGE} (centre–centre distance in d)")
+        _check("model.lubrication_inner_gap", self.lubrication_inner_gap,
+               0 < self.lubrication_inner_gap < self.lubrication_outer_gap, "0 < h_in < lubrication_outer_gap")
+        _check("model.lubrication_outer_gap", self.lubrication_outer_gap,
+               0 < self.lubrication_outer_gap <= 0.5,
+               "0 < h_out <= 0.5 d (the log terms change sign beyond one radius)")
+        _check("model.friction_coefficient", self.friction_coefficient, self.friction_coefficient >= 0, ">= 0")
+        _check("model.contact_stiffness", self.contact_stiffness, self.contact_stiffness >= 0,
+               ">= 0 (0 selects the paper's 1e4 * rate)")
+
+
+@dataclass
+class ShearConfig:
+    rate: float = 10.0
+    strain: float = 2.0
+
+    def validate(self) -> None:
+        _check("shear.rate", self.rate, self.rate >= 0, ">= 0 (0 is an equilibrium run)")
+        _check("shear.strain", self.strain, self.strain >= 0, ">= 0")
+
+    @property
+    def peclet(self) -> float:
+        return 0.75 * math.pi * self.rate
+
+
+@dataclass
+class PrepareConfig:
+    """Lattice → melt → quench protocol (shared/MODEL.md, Protocol). Without lubrication: structure only."""
+
+    melt_kT: float = 30.0
+    melt_time: float = 20.0
+    quench_time: float = 10.0
+    timestep: float = 2e-4
+    max_ordered_fraction: float = 0.05  # amorphous check: fraction with q6 > 0.45 must stay below this
+
+    def validate(self) -> None:
+        _check("prepare.melt_kT", self.melt_kT, self.melt_kT > 0, "> 0")
+        _check("prepare.melt_time", self.melt_time, self.melt_time >= 0, ">= 0")
+        _check("prepare.quench_time", self.quench_time, self.quench_time >= 0, ">= 0")
+        _check("prepare.timestep", self.timestep, 0 < self.timestep <= 5e-3, "0 < timestep <= 5e-3")
+        _check("prepare.max_ordered_fraction", self.max_ordered_fraction, 0 < self.max_ordered_fraction <= 1,
+               "in (0, 1]")
+
+
+ENGINES = ("native", "lammps")
+INTEGRATORS = ("verlet",)
+
+
+@dataclass
+class RunSettings:
+    engine: str = "native"
+    integrator: str = "verlet"
+    timestep: float = 2e-5
+    steps: int = 0
+    sample_every: int = 10
+    trajectory_every: int = 1000
+    checkpoint_every: int = 5000
+    threads: int = 0
+    ranks: int = 1
+    skin: float = 0.2
+    progress: bool = True
+
+    def validate(self) -> None:
+        _check("run.engine", self.engine, self.engine in ENGINES, f"one of {ENGINES}")
+        _check("run.integrator", self.integrator, self.integrator in INTEGRATORS, f"one of {INTEGRATORS}")
+        _check("run.timestep", self.timestep, 0 < self.timestep <= 1e-2, "0 < timestep <= 1e-2")
+        _check("run.steps", self.steps, isinstance(self.steps, int) and self.steps >= 0,
+               "an integer >= 0 (0: from shear.strain / shear.rate)")
+        for name in ("sample_every", "trajectory_every", "checkpoint_every"):
+            v = getattr(self, name)
+            _check(f"run.{name}", v, isinstance(v, int) and v >= 1, "an integer >= 1")
+        _check("run.threads", self.threads, isinstance(self.threads, int) and self.threads >= 0,
+               "an integer >= 0 (0: all cores)")
+        _check("run.ranks", self.ranks, isinstance(self.ranks, int) and self.ranks >= 1, "an integer >= 1")
+        _check("run.skin", self.skin, 0 < self.skin <= 1.0, "0 < skin <= 1 d")
+
+
+@dataclass
+class RunConfig:
+    system: SystemConfig = field(default_factory=SystemConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    shear: ShearConfig = field(default_factory=ShearConfig)
+    prepare: PrepareConfig = field(default_factory=PrepareConfig)
+    run: RunSettings = field(default_factory=RunSettings)
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def box_length(self) -> float:
+        return (self.system.n_particles * math.pi / 6.0 / self.system.volume_fraction) ** (1.0 / 3.0)
+
+    @property
+    def n_steps(self) -> int:
+        """Steps of the shear run: ``run.steps`` if set, else strain / (rate Δt)."""
+        if self.run.steps:
+            return self.run.steps
+        return int(round(self.shear.strain / (self.shear.rate * self.run.timestep)))
+
+    @property
+    def contact_stiffness(self) -> float:
+        if self.model.contact_stiffness > 0:
+            return self.model.contact_stiffness
+        return 1e4 * self.shear.rate * math.sqrt(self.model.kT if self.model.kT > 0 else 1.0)
+
+    def validate(self) -> "RunConfig":
+        for section in (self.system, self.model, self.shear, self.prepare, self.run):
+            section.validate()
+        box = self.box_length
+        minimum = 2.0 * (INTERACTION_RANGE + self.run.skin)
+        _check("system.n_particles", self.system.n_particles, box >= minimum,
+               f"the box ({box:.3g} d at volume_fraction {self.system.volume_fraction}) must be at least twice the "
+               f"interaction range plus skin ({minimum:.3g} d): use more particles")
+        if self.shear.rate == 0 and self.run.steps == 0:
+            raise ConfigError("run.steps = 0 is not allowed when shear.rate = 0: an equilibrium run needs run.steps")
+        if self.model.friction and self.shear.rate == 0 and self.model.contact_stiffness == 0:
+            raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "
+                              "the paper's k = 1e4 * rate vanishes; give the stiffness explicitly")
+        return self
+
+    # ------------------------------------------------------------------ I/O
+    def to_dict(self) -> dict:
+        return {f.name: dataclasses.asdict(getattr(self, f.name)) for f in fields(self)}
+
+    def to_toml(self) -> str:
+        lines = ["# densesusp run configuration (resolved: every parameter, defaults included)"]
+        for section, values in self.to_dict().items():
+            lines.append(f"\n[{section}]")
+            for key, value in values.items():
+                lines.append(f"{key} = {_toml_value(value)}")
+        return "\n".join(lines) + "\n"
+
+    def write(self, path: Path) -> None:
+        Path(path).write_text(self.to_toml())
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "RunConfig":
+        sections = {f.name: f.type for f in fields(cls)}
+        unknown = set(data) - set(sections)
+        if unknown:
+            raise ConfigError(f"unknown section(s) {sorted(unknown)}: allowed are {sorted(sections)}")
+        kwargs = {}
+        for f in fields(cls):
+            section_cls = f.default_factory  # type: ignore[misc]
+            values = data.get(f.name, {})
+            if not isinstance(values, dict):
+                raise ConfigError(f"[{f.name}] must be a table, got {values!r}")
+            allowed = {sf.name: sf for sf in fields(section_cls)}
+            bad = set(values) - set(allowed)
+            if bad:
+                raise ConfigError(f"unknown key(s) {sorted(bad)} in [{f.name}]: allowed are {sorted(allowed)}")
+            typed = {}
+            for key, value in values.items():
+                typed[key] = _coerce(f"{f.name}.{key}", value, allowed[key])
+            kwargs[f.name] = section_cls(**typed)
+        return cls(**kwargs).validate()
+
+    @classmethod
+    def load(cls, path: str | Path, overrides: dict | None = None) -> "RunConfig":
+        path = Path(path)
+        if not path.exists():
+            raise ConfigError(f"config file {str(path)!r} does not exist")
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
+        for dotted, value in (overrides or {}).items():
+            section, key = dotted.split(".", 1)
+            data.setdefault(section, {})[key] = value
+        return cls.from_dict(data)
+
+    def replace(self, **dotted) -> "RunConfig":
+        """A validated copy with ``section__key=value`` overrides (e.g. ``shear__rate=1.0``)."""
+        data = self.to_dict()
+        for name, value in dotted.items():
+            section, key = name.split("__", 1)
+            data[section][key] = value
+        return RunConfig.from_dict(data)
+
+
+def _coerce(name: str, value: Any, f: dataclasses.Field) -> Any:
+    kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} = {value!r} is not allowed: true or false")
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name} = {value!r} is not allowed: an integer")
+        return value
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{name} = {value!r} is not allowed: a number")
+        if not math.isfinite(value):
+            raise ConfigError(f"{name} = {value!r} is not allowed: a finite number")
+        return float(value)
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ConfigError(f"{name} = {value!r} is not allowed: a string")
+        return value
+    return value
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)

@@ -1,0 +1,120 @@
+"""The simulation state: structure-of-arrays numpy data, everything an engine needs to continue a run exactly.
+
+Positions are internal box coordinates in ``[0, L)`` (origin at the lower corner, so u∞ = γ̇ z x̂); velocities
+``v`` and angular velocities ``ω`` are lab-frame (not peculiar). Contact history (friction) is a list of pairs
+``(i, j)`` with i < j and their tangential spring ``s`` (shared/MODEL.md, Forces 5). The Brownian noise is a
+counter-based hash of (seed, step, particle or pair), so (seed, step) is the whole RNG state.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .box import LeesEdwardsBox
+
+CHECKPOINT_VERSION = 1
+
+
+@dataclass
+class State:
+    positions: np.ndarray
+    velocities: np.ndarray
+    omegas: np.ndarray
+    box: LeesEdwardsBox
+    step: int = 0
+    time: float = 0.0
+    seed: int = 1
+    contact_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    contact_springs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def __post_init__(self):
+        n = len(self.positions)
+        for name in ("positions", "velocities", "omegas"):
+            arr = np.ascontiguousarray(getattr(self, name), dtype=np.float64)
+            if arr.shape != (n, 3):
+                raise ValueError(f"state.{name} has shape {arr.shape}, expected ({n}, 3)")
+            setattr(self, name, arr)
+        self.contact_pairs = np.ascontiguousarray(self.contact_pairs, dtype=np.int64).reshape(-1, 2)
+        self.contact_springs = np.ascontiguousarray(self.contact_springs, dtype=np.float64).reshape(-1, 3)
+
+    @property
+    def n(self) -> int:
+        return len(self.positions)
+
+    @property
+    def strain(self) -> float:
+        return self.box.strain
+
+    @property
+    def volume_fraction(self) -> float:
+        return self.n * np.pi / 6.0 / self.box.volume
+
+    def copy(self) -> "State":
+        return State(self.positions.copy(), self.velocities.copy(), self.omegas.copy(),
+                     LeesEdwardsBox(self.box.lx, self.box.ly, self.box.lz, self.box.strain),
+                     self.step, self.time, self.seed, self.contact_pairs.copy(), self.contact_springs.copy())
+
+    def check_finite(self) -> None:
+        for name in ("positions", "velocities", "omegas"):
+            arr = getattr(self, name)
+            if not np.all(np.isfinite(arr)):
+                bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
+                raise FloatingPointError(f"state.{name} is not finite for particles {bad[:10].tolist()}")
+
+    # ------------------------------------------------------------------ checkpoints
+    def save(self, path: str | Path, extra: dict | None = None) -> None:
+        """Write a checkpoint atomically (temporary file, fsync, rename)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        payload = dict(
+            version=CHECKPOINT_VERSION, positions=self.positions, velocities=self.velocities, omegas=self.omegas,
+            box=np.array([self.box.lx, self.box.ly, self.box.lz]), strain=np.float64(self.box.strain),
+            step=np.int64(self.step), time=np.float64(self.time), seed=np.int64(self.seed),
+            contact_pairs=self.contact_pairs, contact_springs=self.contact_springs,
+        )
+        for key, value in (extra or {}).items():
+            payload[f"extra_{key}"] = np.asarray(value)
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **payload)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "State":
+        with np.load(path) as data:
+            if int(data["version"]) != CHECKPOINT_VERSION:
+                raise ValueError(f"checkpoint {path}: version {int(data['version'])}, expected {CHECKPOINT_VERSION}")
+            lx, ly, lz = data["box"]
+            return cls(data["positions"], data["velocities"], data["omegas"],
+                       LeesEdwardsBox(float(lx), float(ly), float(lz), float(data["strain"])),
+                       int(data["step"]), float(data["time"]), int(data["seed"]),
+                       data["contact_pairs"], data["contact_springs"])
+
+    @staticmethod
+    def load_extra(path: str | Path) -> dict:
+        with np.load(path) as data:
+            return {k[len("extra_"):]: data[k] for k in data.files if k.startswith("extra_")}
+
+
+def fcc_lattice_state(n_particles: int, volume_fraction: float, seed: int = 1) -> State:
+    """``n_particles`` on fcc sites of a cubic box at ``volume_fraction`` (vacancies at random if N != 4 n³).
+
+    fcc at φ = 0.54 has a nearest-neighbour distance 1.11 d, so no spheres overlap (a simple cubic lattice at
+    φ > π/6 would).
+    """
+    box = LeesEdwardsBox.cubic(n_particles, volume_fraction)
+    cells = int(np.ceil((n_particles / 4.0) ** (1.0 / 3.0) - 1e-9))
+    basis = np.array([[0.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]])
+    grid = np.stack(np.meshgrid(*(np.arange(cells),) * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    sites = (grid[:, None, :] + basis[None, :, :]).reshape(-1, 3) + 0.25
+    rng = np.random.default_rng(seed)
+    if len(sites) > n_particles:
+        sites = sites[np.sort(rng.choice(len(sites), n_particles, replace=False))]
+    positions = sites * (box.lx / cells)
+    zeros = np.zeros_like(positions)
+    return State(positions, zeros.copy(), zeros.copy(), box, seed=seed)
