@@ -99,11 +99,11 @@ class ShearConfig:
 class PrepareConfig:
     """Lattice → melt → quench protocol (shared/MODEL.md, Protocol). Without lubrication: structure only."""
 
-    melt_kT: float = 30.0
-    melt_time: float = 20.0
-    quench_time: float = 10.0
+    melt_kT: float = 300.0  # soft enough (effective φ ≈ 0.49) for the fcc lattice to melt within a few τ
+    melt_time: float = 3.0
+    quench_time: float = 1.0
     timestep: float = 2e-4
-    max_ordered_fraction: float = 0.05  # amorphous check: fraction with q6 > 0.45 must stay below this
+    max_ordered_fraction: float = 0.05  # amorphous check: solid-like (ten Wolde) fraction must stay below this
 
     def validate(self) -> None:
         _check("prepare.melt_kT", self.melt_kT, self.melt_kT > 0, "> 0")

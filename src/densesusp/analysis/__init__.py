@@ -1,0 +1,30 @@
+"""Analysis layer: one freud-style class per observable of shared/MODEL.md ("Observables").
+
+Each class is constructed with its parameters, ``compute(frame)`` returns self, results are properties, and the
+equations are in the class's module docstring. :func:`analyze` applies all of them to a trajectory.
+"""
+
+from .bond_order import LayerBondOrder
+from .contacts import ContactNetwork
+from .density import DensityProfile
+from .frame import Frame, frame_from_gsd, read_frames
+from .local_density import LocalVolumeFraction
+from .pair_correlation import RDF3D, InLayerRDF
+from .rheology import Rheology, block_average, read_thermo, steady_state_start
+from .steinhardt import REFERENCE as STEINHARDT_REFERENCE
+from .steinhardt import SteinhardtOrder
+from .stress import StressLocalisation, TimeAveragedStress
+
+
+def analyze(*args, **kwargs):
+    """Run every observable over a trajectory; see :func:`densesusp.analysis.driver.analyze`."""
+    from .driver import analyze as _analyze
+
+    return _analyze(*args, **kwargs)
+
+
+__all__ = [
+    "Frame", "frame_from_gsd", "read_frames", "DensityProfile", "InLayerRDF", "RDF3D", "LayerBondOrder",
+    "LocalVolumeFraction", "StressLocalisation", "TimeAveragedStress", "ContactNetwork", "SteinhardtOrder",
+    "STEINHARDT_REFERENCE", "Rheology", "read_thermo", "block_average", "steady_state_start", "analyze",
+]

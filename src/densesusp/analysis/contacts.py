@@ -1,0 +1,210 @@
+"""Contact network: clusters, the largest cluster, and percolation across periodic and Lees–Edwards images.
+
+Particles in contact (frictional contacts from the trajectory, or pairs closer than ``contact_distance``) are
+the edges of a graph; clusters are its connected components (scipy.sparse.csgraph).
+
+Percolation. Each edge (i, j) carries the lattice image ``k_ij = (k_x, k_y, k_z)`` (integers) that takes j's
+stored position to the image nearest i: ``r_j + k_x a1 + k_y a2 + k_z a3 − r_i`` is the minimum-image
+separation, with the Lees–Edwards lattice ``a1 = (Lx, 0, 0)``, ``a2 = (0, Ly, 0)``, ``a3 = (shift, 0, Lz)``
+(the image across the z face is shifted by γ Lz). A breadth-first spanning tree assigns each particle an image
+``u_i`` (u_j = u_i + k_ij along tree edges); every other edge closes a cycle whose net winding is
+``w = u_i + k_ij − u_j``. A cluster percolates iff some cycle has w ≠ 0: it is connected to its own periodic
+image, i.e. it spans the box. ``directions`` report the nonzero components of w in the lattice basis (a chain
+through the sheared z face winds in a3: k_z ≠ 0), ``dimension`` the rank of the winding vectors (1: a chain or
+sheet spanning one way, 3: a network spanning all ways). A cluster that only touches its images without
+closing on itself does not percolate.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .neighbors import sphere_pairs
+
+
+def image_offsets(frame, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum-image separations d_ij and the integer lattice images k_ij of edges (i, j)."""
+    box = frame.box
+    raw = frame.positions[pairs[:, 1]] - frame.positions[pairs[:, 0]]
+    dmin = box.minimum_image(raw.copy())
+    delta = dmin - raw
+    kz = np.round(delta[:, 2] / box.lz)
+    ky = np.round(delta[:, 1] / box.ly)
+    kx = np.round((delta[:, 0] - kz * box.shift) / box.lx)
+    return dmin, np.stack([kx, ky, kz], axis=1).astype(np.int64)
+
+
+@numba.njit(cache=True)
+def _bfs_windings(n, indptr, nbr, koff):
+    """BFS over a CSR graph with edge images; returns labels, images u, and (cluster, w) of nonzero windings."""
+    label = -np.ones(n, dtype=np.int64)
+    u = np.zeros((n, 3), dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    wind_c = np.empty(len(nbr), dtype=np.int64)
+    wind_w = np.empty((len(nbr), 3), dtype=np.int64)
+    nw = 0
+    nlab = 0
+    for root in range(n):
+        if label[root] >= 0:
+            continue
+        label[root] = nlab
+        head = 0
+        tail = 0
+        queue[tail] = root
+        tail += 1
+        while head < tail:
+            i = queue[head]
+            head += 1
+            for p in range(indptr[i], indptr[i + 1]):
+                j = nbr[p]
+                if label[j] < 0:
+                    label[j] = nlab
+                    for a in range(3):
+                        u[j, a] = u[i, a] + koff[p, a]
+                    queue[tail] = j
+                    tail += 1
+                else:
+                    w0 = u[i, 0] + koff[p, 0] - u[j, 0]
+                    w1 = u[i, 1] + koff[p, 1] - u[j, 1]
+                    w2 = u[i, 2] + koff[p, 2] - u[j, 2]
+                    if w0 != 0 or w1 != 0 or w2 != 0:
+                        wind_c[nw] = nlab
+                        wind_w[nw, 0] = w0
+                        wind_w[nw, 1] = w1
+                        wind_w[nw, 2] = w2
+                        nw += 1
+        nlab += 1
+    return label, u, wind_c[:nw], wind_w[:nw]
+
+
+class ContactNetwork:
+    """Clusters of the contact graph and their percolation (see module docstring).
+
+    Parameters
+    ----------
+    contact_distance: when the frame carries no contacts, pairs with r < contact_distance are in contact
+        (default 1.0 = d, touching or overlapping spheres); None requires contacts in the frame.
+    """
+
+    def __init__(self, contact_distance: float | None = 1.0):
+        self.contact_distance = contact_distance
+
+    def compute(self, frame, contacts=None) -> "ContactNetwork":
+        n = frame.n
+        if contacts is None:
+            contacts = frame.contacts
+        if contacts is None:
+            if self.contact_distance is None:
+                raise ValueError("ContactNetwork: the frame has no contacts and contact_distance is None")
+            pl = sphere_pairs(frame, float(self.contact_distance))
+            keep = pl.i < pl.j
+            contacts = np.stack([pl.i[keep], pl.j[keep]], axis=1)
+        contacts = np.asarray(contacts, dtype=np.int64).reshape(-1, 2)
+        contacts = contacts[contacts[:, 0] != contacts[:, 1]]
+        self._pairs = contacts
+        _, k = image_offsets(frame, contacts) if len(contacts) else (None, np.zeros((0, 3), dtype=np.int64))
+        # directed edges both ways
+        src = np.concatenate([contacts[:, 0], contacts[:, 1]])
+        dst = np.concatenate([contacts[:, 1], contacts[:, 0]])
+        kk = np.concatenate([k, -k])
+        order = np.argsort(src, kind="stable")
+        src, dst, kk = src[order], dst[order], kk[order]
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+        label, u, wc, ww = _bfs_windings(n, indptr, dst.astype(np.int64), np.ascontiguousarray(kk))
+        # check against scipy's components (same partition)
+        g = coo_matrix((np.ones(len(contacts)), (contacts[:, 0], contacts[:, 1])), shape=(n, n))
+        ncomp, lab_sp = connected_components(g, directed=False)
+        assert ncomp == label.max() + 1
+        self._labels = label
+        self._images = u
+        sizes = np.bincount(label, minlength=ncomp)
+        self._sizes = sizes
+        self._coordination = np.bincount(contacts.ravel(), minlength=n)
+        dirs = np.zeros((ncomp, 3), dtype=bool)
+        if len(wc):
+            np.logical_or.at(dirs, wc, ww != 0)
+        self._dirs = dirs
+        self._wc, self._ww = wc, ww
+        self._largest = int(np.argmax(sizes)) if n else -1
+        return self
+
+    # ------------------------------------------------------------------ results
+    @property
+    def pairs(self) -> np.ndarray:
+        return self._pairs
+
+    @property
+    def n_contacts(self) -> int:
+        return len(self._pairs)
+
+    @property
+    def coordination(self) -> np.ndarray:
+        """Contacts per particle."""
+        return self._coordination
+
+    @property
+    def mean_coordination(self) -> float:
+        return float(self._coordination.mean()) if len(self._coordination) else 0.0
+
+    @property
+    def labels(self) -> np.ndarray:
+        """Cluster id per particle (isolated particles are clusters of size 1)."""
+        return self._labels
+
+    @property
+    def cluster_sizes(self) -> np.ndarray:
+        return self._sizes
+
+    @property
+    def n_clusters(self) -> int:
+        """Clusters of at least two particles."""
+        return int(np.sum(self._sizes >= 2))
+
+    @property
+    def largest_cluster(self) -> int:
+        """Id of the largest cluster."""
+        return self._largest
+
+    @property
+    def largest_cluster_size(self) -> int:
+        return int(self._sizes[self._largest]) if self._largest >= 0 else 0
+
+    @property
+    def largest_cluster_fraction(self) -> float:
+        return self.largest_cluster_size / max(1, len(self._labels))
+
+    @property
+    def cluster_percolates(self) -> np.ndarray:
+        """Per cluster: spans the box (a cycle with nonzero winding)."""
+        return self._dirs.any(axis=1)
+
+    @property
+    def cluster_directions(self) -> np.ndarray:
+        """Per cluster, (n_clusters, 3) bool: winds along a1 (x), a2 (y), a3 (z, across the sheared face)."""
+        return self._dirs
+
+    @property
+    def percolating(self) -> bool:
+        """Does any cluster percolate?"""
+        return bool(self._dirs.any())
+
+    @property
+    def largest_percolates(self) -> bool:
+        return bool(self._dirs[self._largest].any()) if self._largest >= 0 else False
+
+    @property
+    def percolation_directions(self) -> np.ndarray:
+        """Lattice directions (a1, a2, a3) along which any cluster winds."""
+        return self._dirs.any(axis=0)
+
+    def dimension(self, cluster: int | None = None) -> int:
+        """Rank of the winding vectors of a cluster (default: the largest)."""
+        c = self._largest if cluster is None else cluster
+        w = self._ww[self._wc == c]
+        if len(w) == 0:
+            return 0
+        return int(np.linalg.matrix_rank(np.unique(w, axis=0).astype(float)))

@@ -1,0 +1,223 @@
+"""One snapshot of a run, as the analysis layer sees it, and the GSD reader.
+
+A :class:`Frame` holds *internal* positions (``[0, L)``, origin at the lower corner, float64), the
+:class:`~densesusp.box.LeesEdwardsBox` with its accumulated strain, and optional per-particle stress
+(``N × 9``, row-major αβ, ``σ^i_xz`` at index 2, units stress × volume, the summand of
+``σ = Σ_i σ^i / V``), its ``xz`` split by force, and the contact network (pairs, normal and tangential
+force, sliding flag) of friction runs. See docs/data_model.md for the GSD schema.
+
+Reading prefers the full-precision internal positions ``log/particles/densesusp/position`` and the
+accumulated strain ``log/densesusp/strain``; files from other tools fall back to the HOOMD positions
+(centred box) and strain = tilt factor. Box conventions are validated on read: only an xz tilt, the tilt
+within ``[-Lx/(2Lz), Lx/(2Lz)]``, positions inside the box.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from ..box import LeesEdwardsBox
+
+#: relative tolerance on positions lying inside the box (round-off of float32 files)
+POSITION_TOLERANCE = 1e-4
+
+_STRESS_KEY = "log/particles/densesusp/stress"
+_STRESS_PART_PREFIX = "log/particles/densesusp/stress_xz_"
+
+
+@dataclass
+class Frame:
+    """A snapshot: internal positions in ``[0, L)`` (N×3 float64) and the Lees–Edwards box."""
+
+    positions: np.ndarray
+    box: LeesEdwardsBox
+    step: int = 0
+    stress: np.ndarray | None = None  # N×9, row-major αβ (σ_xz = index 2, σ_zx = index 6)
+    stress_xz_parts: dict[str, np.ndarray] = field(default_factory=dict)
+    contacts: np.ndarray | None = None  # Nb×2 int64
+    normal_force: np.ndarray | None = None  # Nb
+    tangential_force: np.ndarray | None = None  # Nb (magnitude) or Nb×3
+    sliding: np.ndarray | None = None  # Nb bool
+
+    def __post_init__(self):
+        self.positions = np.ascontiguousarray(self.positions, dtype=np.float64).reshape(-1, 3)
+        n = len(self.positions)
+        if self.stress is not None:
+            self.stress = np.ascontiguousarray(self.stress, dtype=np.float64).reshape(n, 9)
+        self.stress_xz_parts = {
+            k: np.ascontiguousarray(v, dtype=np.float64).reshape(n) for k, v in self.stress_xz_parts.items()
+        }
+        if self.contacts is not None:
+            self.contacts = np.ascontiguousarray(self.contacts, dtype=np.int64).reshape(-1, 2)
+            if len(self.contacts) and (self.contacts.min() < 0 or self.contacts.max() >= n):
+                raise ValueError(f"frame.contacts: particle index out of range [0, {n})")
+        self._cache: dict = {}
+
+    # ------------------------------------------------------------------ basics
+    @property
+    def n(self) -> int:
+        return len(self.positions)
+
+    @property
+    def strain(self) -> float:
+        return self.box.strain
+
+    @property
+    def volume_fraction(self) -> float:
+        """φ = N (π/6) d³ / V with d = 1."""
+        return self.n * np.pi / 6.0 / self.box.volume
+
+    @property
+    def sigma_xz(self) -> np.ndarray | None:
+        """Per-particle σ^i_xz = −(Σ_j ½ r^ij_x F^ij_z + m v'_x v'_z) + S^i_xz (index 2, LAMMPS order)."""
+        return None if self.stress is None else self.stress[:, 2]
+
+    def freud_box(self):
+        """``freud.box.Box`` with the same geometry (tilt factor xz = shift/Lz)."""
+        import freud
+
+        b = self.box
+        return freud.box.Box(b.lx, b.ly, b.lz, 0.0, b.tilt_factor, 0.0)
+
+    def freud_positions(self) -> np.ndarray:
+        """Positions in freud's centred convention (float32), cached."""
+        if "freud_pos" not in self._cache:
+            self._cache["freud_pos"] = self.box.to_gsd_positions(self.positions).astype(np.float32)
+        return self._cache["freud_pos"]
+
+    def aabb_query(self):
+        """A cached ``freud.locality.AABBQuery`` on the triclinic box."""
+        import freud
+
+        if "aabb" not in self._cache:
+            self._cache["aabb"] = freud.locality.AABBQuery(self.freud_box(), self.freud_positions())
+        return self._cache["aabb"]
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_arrays(
+        cls,
+        positions,
+        box,
+        strain: float | None = None,
+        *,
+        wrap: bool = True,
+        step: int = 0,
+        stress=None,
+        stress_xz_parts=None,
+        contacts=None,
+        normal_force=None,
+        tangential_force=None,
+        sliding=None,
+    ) -> "Frame":
+        """Build a frame from internal positions (any image; wrapped into ``[0, L)`` unless ``wrap=False``).
+
+        ``box`` is a :class:`LeesEdwardsBox`, a scalar L (cubic) or ``(Lx, Ly, Lz)``; ``strain`` overrides
+        the box's strain.
+        """
+        if not isinstance(box, LeesEdwardsBox):
+            lengths = np.broadcast_to(np.asarray(box, dtype=float), (3,))
+            box = LeesEdwardsBox(*map(float, lengths), strain=0.0 if strain is None else float(strain))
+        elif strain is not None:
+            box = box.with_strain(float(strain))
+        pos = np.array(positions, dtype=np.float64, copy=True).reshape(-1, 3)
+        if wrap:
+            box.wrap(pos)
+        return cls(
+            pos, box, step=step, stress=stress, stress_xz_parts=dict(stress_xz_parts or {}), contacts=contacts,
+            normal_force=normal_force, tangential_force=tangential_force, sliding=sliding,
+        )
+
+    def __repr__(self) -> str:
+        extra = []
+        if self.stress is not None:
+            extra.append("stress")
+        if self.contacts is not None:
+            extra.append(f"{len(self.contacts)} contacts")
+        return f"Frame(N={self.n}, step={self.step}, {self.box!r}{'; ' + ', '.join(extra) if extra else ''})"
+
+
+# ---------------------------------------------------------------------- GSD
+def _check_box(box_arr) -> None:
+    lx, ly, lz, xy, xz, yz = (float(b) for b in box_arr)
+    if min(lx, ly, lz) <= 0:
+        raise ValueError(f"box: lengths must be positive, got {lx}, {ly}, {lz}")
+    if xy != 0.0 or yz != 0.0:
+        raise ValueError(f"box: only an xz tilt is supported (simple shear), got xy={xy}, yz={yz}")
+    limit = 0.5 * lx / lz * (1.0 + 1e-6)
+    if abs(xz) > limit:
+        raise ValueError(f"box: tilt factor xz={xz} outside [-Lx/(2Lz), Lx/(2Lz)] = ±{limit:.6g} (not wrapped)")
+
+
+def frame_from_gsd(gsd_frame, *, validate: bool = True) -> Frame:
+    """Convert a ``gsd.hoomd.Frame`` written by densesusp (or any HOOMD tool) into a :class:`Frame`."""
+    cfg = gsd_frame.configuration
+    log = dict(gsd_frame.log or {})
+    box_arr = np.asarray(cfg.box, dtype=np.float64)
+    if validate:
+        _check_box(box_arr)
+    strain = log.get("densesusp/strain")
+    strain = None if strain is None else float(np.asarray(strain).ravel()[0])
+    box = LeesEdwardsBox.from_gsd(box_arr, strain=strain)
+    n = int(gsd_frame.particles.N)
+    tol = POSITION_TOLERANCE
+    if "particles/densesusp/position" in log:
+        pos = np.array(log["particles/densesusp/position"], dtype=np.float64).reshape(n, 3)
+        if validate:
+            lo = -tol * box.lengths
+            hi = (1 + tol) * box.lengths
+            bad = np.any((pos < lo) | (pos > hi), axis=1)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise ValueError(f"position of particle {i} {pos[i]} outside the internal box [0, L) = {box.lengths}")
+        pos = box.wrap(pos)
+    else:
+        gpos = np.asarray(gsd_frame.particles.position, dtype=np.float64).reshape(n, 3)
+        if validate:
+            s_z = gpos[:, 2] / box.lz
+            s_x = (gpos[:, 0] - box.shift * s_z) / box.lx
+            s_y = gpos[:, 1] / box.ly
+            frac = np.stack([s_x, s_y, s_z], axis=1)
+            bad = np.any(np.abs(frac) > 0.5 + tol, axis=1)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise ValueError(f"GSD position of particle {i} {gpos[i]} outside the tilted box {box_arr.tolist()}")
+        pos = box.from_gsd_positions(gpos)
+    stress = log.get("particles/densesusp/stress")
+    parts = {}
+    for key, val in log.items():
+        if key.startswith("particles/densesusp/stress_xz_"):
+            parts[key[len("particles/densesusp/stress_xz_"):]] = np.asarray(val, dtype=np.float64)
+    contacts = normal = tangential = sliding = None
+    nb = int(getattr(gsd_frame.bonds, "N", 0) or 0)
+    if nb > 0:
+        contacts = np.asarray(gsd_frame.bonds.group, dtype=np.int64).reshape(nb, 2)
+        normal = log.get("bonds/densesusp/normal_force")
+        tangential = log.get("bonds/densesusp/tangential_force")
+        sliding = log.get("bonds/densesusp/sliding")
+        sliding = None if sliding is None else np.asarray(sliding).astype(bool)
+    return Frame(
+        pos, box, step=int(cfg.step or 0), stress=stress, stress_xz_parts=parts, contacts=contacts,
+        normal_force=normal, tangential_force=tangential, sliding=sliding,
+    )
+
+
+def gsd_length(path) -> int:
+    import gsd.hoomd
+
+    with gsd.hoomd.open(str(path), "r") as traj:
+        return len(traj)
+
+
+def read_frames(path, start: int = 0, stop: int | None = None, stride: int = 1, *, validate: bool = True) -> Iterator[Frame]:
+    """Yield frames ``start:stop:stride`` (Python slice semantics, negative indices allowed) of a GSD file."""
+    import gsd.hoomd
+
+    path = Path(path)
+    with gsd.hoomd.open(str(path), "r") as traj:
+        for idx in range(*slice(start, stop, stride).indices(len(traj))):
+            yield frame_from_gsd(traj[idx], validate=validate)

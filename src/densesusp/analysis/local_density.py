@@ -1,0 +1,53 @@
+"""Local volume fraction around each particle.
+
+    φ_l^i = N_l^i V_p / V_l,    V_p = π/6 (d = 1),    V_l = (4/3) π R³  (R = 5 d, the paper's choice)
+
+N_l^i the number of particle centres within |d_ij| < R of particle i under the Lees–Edwards minimum image,
+the particle itself included (the paper: "the number of particles within 5 particle diameters"). For a uniform
+suspension ⟨φ_l⟩ → φ = N V_p / V.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .neighbors import sphere_counts
+
+
+class LocalVolumeFraction:
+    """φ_l per particle (see module docstring).
+
+    Parameters
+    ----------
+    radius: R (d), default 5; must be below half the box length.
+    bins: φ histogram edges used by :meth:`histogram`.
+    """
+
+    def __init__(self, radius: float = 5.0, bins=None):
+        self.radius = float(radius)
+        self.bins = np.linspace(0.3, 0.8, 101) if bins is None else np.asarray(bins, dtype=float)
+
+    def compute(self, frame) -> "LocalVolumeFraction":
+        counts = sphere_counts(frame, self.radius) + 1  # self included
+        self._n_local = counts
+        self._phi = counts * (np.pi / 6.0) / (4.0 / 3.0 * np.pi * self.radius**3)
+        self._phi_global = frame.volume_fraction
+        return self
+
+    @property
+    def n_local(self) -> np.ndarray:
+        """N_l (self included)."""
+        return self._n_local
+
+    @property
+    def local_phi(self) -> np.ndarray:
+        return self._phi
+
+    @property
+    def global_phi(self) -> float:
+        return self._phi_global
+
+    def histogram(self, mask=None, density: bool = True):
+        """(counts or pdf, edges) of φ_l over all particles or ``mask``."""
+        values = self._phi if mask is None else self._phi[mask]
+        return np.histogram(values, bins=self.bins, density=density and len(values) > 0)

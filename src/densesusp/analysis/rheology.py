@@ -1,0 +1,130 @@
+"""Rheology over strain: reading the thermo table, steady-state detection, block averages, window statistics.
+
+- :func:`read_thermo` reads ``thermo.csv`` into a dict of float arrays (no pandas).
+- :func:`steady_state_start` finds where the transient ends by the marginal standard error rule (MSER,
+  White 1997) on blocks of ``block`` samples: the truncation d minimising ``Var(x[d:]) / (n − d)`` over the
+  first half of the series.
+- :func:`block_average` gives the mean and its standard error from ``n_blocks`` contiguous block means,
+  ``SE = std(block means, ddof=1) / sqrt(n_blocks)`` (correlated samples: blocks longer than the correlation).
+- :class:`Rheology` applies these to the viscosity (and any column) over a strain window: the last Δγ
+  (default 5, the paper's) of the run, or from the detected steady state when the run is shorter.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+
+def read_thermo(path) -> dict[str, np.ndarray]:
+    """``thermo.csv`` → {column: float array}; non-numeric cells become NaN."""
+    with open(Path(path), newline="") as fh:
+        reader = csv.reader(fh)
+        header = [h.strip() for h in next(reader)]
+        rows = [r for r in reader if r]
+    out = {}
+    for c, name in enumerate(header):
+        col = np.empty(len(rows))
+        for k, r in enumerate(rows):
+            try:
+                col[k] = float(r[c])
+            except (ValueError, IndexError):
+                col[k] = np.nan
+        out[name] = col
+    return out
+
+
+def steady_state_start(x, block: int = 5) -> int:
+    """Index where the steady state starts (MSER-``block``); 0 for short series."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    nb = len(x) // block
+    if nb < 4:
+        return 0
+    means = x[: nb * block].reshape(nb, block).mean(axis=1)
+    best, best_d = np.inf, 0
+    for d in range(nb // 2 + 1):
+        tail = means[d:]
+        stat = tail.var() / len(tail)
+        if stat < best:
+            best, best_d = stat, d
+    return best_d * block
+
+
+def block_average(x, n_blocks: int = 10) -> tuple[float, float]:
+    """Mean and standard error from ``n_blocks`` contiguous blocks (fewer for short series)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return float("nan"), float("nan")
+    nb = max(1, min(n_blocks, len(x)))
+    size = len(x) // nb
+    means = x[: nb * size].reshape(nb, size).mean(axis=1)
+    se = float(np.std(means, ddof=1) / np.sqrt(nb)) if nb > 1 else float("nan")
+    return float(x.mean()), se
+
+
+class Rheology:
+    """Steady-state statistics of thermo columns over a strain window.
+
+    Parameters
+    ----------
+    window: strain window Δγ at the end of the run (default 5).
+    columns: columns to summarise (those present are used).
+    n_blocks: blocks for the standard error.
+    """
+
+    def __init__(self, window: float = 5.0, columns=("viscosity", "viscosity_r", "sigma_xz", "pressure",
+                                                     "temperature", "temperature_rot"), n_blocks: int = 10):
+        self.window = float(window)
+        self.columns = tuple(columns)
+        self.n_blocks = int(n_blocks)
+
+    def compute(self, thermo) -> "Rheology":
+        """From a dict of arrays (``read_thermo``) or a path to thermo.csv."""
+        if not isinstance(thermo, dict):
+            thermo = read_thermo(thermo)
+        if "strain" not in thermo:
+            raise ValueError("Rheology: thermo table has no 'strain' column")
+        strain = np.asarray(thermo["strain"], dtype=float)
+        key = "viscosity" if "viscosity" in thermo else next((c for c in self.columns if c in thermo), None)
+        self._steady_index = steady_state_start(thermo[key]) if key else 0
+        self._steady_strain = float(strain[self._steady_index]) if len(strain) else float("nan")
+        end = strain[-1] if len(strain) else 0.0
+        lo = max(end - self.window, self._steady_strain if end - self._steady_strain < self.window else -np.inf)
+        sel = strain >= lo
+        self._window = (float(lo), float(end))
+        self._stats = {}
+        for c in self.columns:
+            if c not in thermo:
+                continue
+            v = np.asarray(thermo[c], dtype=float)[sel]
+            mean, se = block_average(v, self.n_blocks)
+            self._stats[c] = {"mean": mean, "std": float(np.nanstd(v)) if len(v) else float("nan"), "sem": se,
+                              "n": int(np.isfinite(v).sum())}
+        self._strain = strain
+        return self
+
+    @property
+    def steady_state_strain(self) -> float:
+        """Strain at which the steady state starts (MSER on the viscosity)."""
+        return self._steady_strain
+
+    @property
+    def strain_window(self) -> tuple[float, float]:
+        return self._window
+
+    @property
+    def stats(self) -> dict:
+        """{column: {mean, std, sem, n}} over the window."""
+        return self._stats
+
+    @property
+    def viscosity(self) -> float:
+        return self._stats.get("viscosity", {}).get("mean", float("nan"))
+
+    @property
+    def viscosity_std(self) -> float:
+        return self._stats.get("viscosity", {}).get("std", float("nan"))

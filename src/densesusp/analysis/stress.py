@@ -1,0 +1,131 @@
+"""Stress localisation: distribution of per-particle σ^i_xz and the local φ of high-stress particles.
+
+σ^i_xz is the per-particle virial summand (units stress × volume, as LAMMPS ``stress/atom``; index order
+r_x F_z, ``stress[:, 2]``; σ^i_zx is ``stress[:, 6]``), Σ_i σ^i / V = σ, Brownian part included at the
+run's Δt (MODEL.md). High-stress particles are selected
+
+- by threshold: σ^i_xz > σ_t (paper: 15,000 kT, ≈ top 1 % frictionless, ≈ 35 % with friction), and
+- by quantile: σ^i_xz above the ``quantile`` of the frame's distribution (σ_t depends on Δt through the
+  Brownian part, so the quantile is the portable selection).
+
+Their φ_l histograms are compared with all particles'. :class:`TimeAveragedStress` gives the time-averaged
+variant (mean σ^i_xz over frames), to pass as ``sigma_xz`` to :meth:`StressLocalisation.compute`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class StressLocalisation:
+    """Per-particle σ_xz distribution and high-stress selection.
+
+    Parameters
+    ----------
+    threshold: σ_t (stress × volume units), default 15000.
+    quantile: quantile selection (default 0.99, top 1 %).
+    stress_bins: number of bins (or edges) of the σ_xz histogram.
+    phi_bins: edges of the φ_l histograms.
+    """
+
+    def __init__(self, threshold: float = 15000.0, quantile: float = 0.99, stress_bins=200, phi_bins=None):
+        if not 0.0 < quantile < 1.0:
+            raise ValueError(f"StressLocalisation: quantile must be in (0, 1), got {quantile}")
+        self.threshold = float(threshold)
+        self.quantile = float(quantile)
+        self.stress_bins = stress_bins
+        self.phi_bins = np.linspace(0.3, 0.8, 101) if phi_bins is None else np.asarray(phi_bins, dtype=float)
+
+    def compute(self, frame=None, local_phi=None, sigma_xz=None) -> "StressLocalisation":
+        """From ``frame.stress`` (or an explicit ``sigma_xz`` array) and optional φ_l per particle."""
+        if sigma_xz is None:
+            if frame is None or frame.stress is None:
+                raise ValueError("StressLocalisation: the frame has no per-particle stress (and no sigma_xz given)")
+            sigma_xz = frame.stress[:, 2]
+        s = np.asarray(sigma_xz, dtype=np.float64)
+        self._sigma = s
+        self._high = s > self.threshold
+        self._qvalue = float(np.quantile(s, self.quantile))
+        self._high_q = s > self._qvalue
+        self._hist, self._edges = np.histogram(s, bins=self.stress_bins, density=True)
+        self._phi = None if local_phi is None else np.asarray(local_phi, dtype=np.float64)
+        return self
+
+    @property
+    def sigma_xz(self) -> np.ndarray:
+        return self._sigma
+
+    @property
+    def high_stress(self) -> np.ndarray:
+        """Mask σ^i_xz > threshold."""
+        return self._high
+
+    @property
+    def high_fraction(self) -> float:
+        return float(np.mean(self._high))
+
+    @property
+    def quantile_threshold(self) -> float:
+        """σ_xz value of the ``quantile``."""
+        return self._qvalue
+
+    @property
+    def high_stress_quantile(self) -> np.ndarray:
+        return self._high_q
+
+    @property
+    def threshold_as_quantile(self) -> float:
+        """Fraction of particles at or below σ_t (the quantile σ_t corresponds to)."""
+        return float(1.0 - self.high_fraction)
+
+    @property
+    def stress_histogram(self):
+        """(pdf, edges) of σ^i_xz."""
+        return self._hist, self._edges
+
+    def _phi_hist(self, mask):
+        if self._phi is None:
+            raise ValueError("StressLocalisation: compute(..., local_phi=...) needed for φ histograms")
+        v = self._phi if mask is None else self._phi[mask]
+        h, _ = np.histogram(v, bins=self.phi_bins, density=len(v) > 0)
+        return h
+
+    @property
+    def phi_histogram_all(self) -> np.ndarray:
+        return self._phi_hist(None)
+
+    @property
+    def phi_histogram_high(self) -> np.ndarray:
+        return self._phi_hist(self._high)
+
+    @property
+    def phi_histogram_high_quantile(self) -> np.ndarray:
+        return self._phi_hist(self._high_q)
+
+    @property
+    def mean_phi_high(self) -> float:
+        return float(np.mean(self._phi[self._high])) if self._phi is not None and self._high.any() else float("nan")
+
+
+class TimeAveragedStress:
+    """Running mean of σ^i_xz over frames (same particles in every frame)."""
+
+    def __init__(self):
+        self._sum = None
+        self._n = 0
+
+    def accumulate(self, frame) -> "TimeAveragedStress":
+        if frame.stress is None:
+            return self
+        s = frame.stress[:, 2]
+        self._sum = s.copy() if self._sum is None else self._sum + s
+        self._n += 1
+        return self
+
+    @property
+    def n_frames(self) -> int:
+        return self._n
+
+    @property
+    def sigma_xz(self) -> np.ndarray | None:
+        return None if self._sum is None else self._sum / self._n

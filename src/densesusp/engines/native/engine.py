@@ -1,0 +1,272 @@
+"""The native engine: advances a :class:`State` under a :class:`RunConfig` with numba kernels.
+
+Each step is velocity Verlet (``integrate``) around one force evaluation: the fused pair pass (``forces.pair``:
+lubrication, pair Brownian forces, Yukawa repulsion) then the one-body pass (``forces.drag``: isolated-sphere drag,
+per-particle Brownian numbers, reduction of the per-chunk buffers). The strain is advanced before the force
+evaluation, so the forces of step n+1 see the Lees–Edwards offset of step n+1.
+
+Stress (shared/MODEL.md, Observables), per law and total, at sample steps:
+
+    σ = (1/V) [ Σ_pairs ½ d ⊗ F  (per law)  − Σ_i m v' ⊗ v' + N S ],   v' = v − u∞(r)
+
+with the pair virial from the force evaluation of the step and the kinetic part from v^{n+1}.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from ...config import RunConfig
+from ...state import State
+from .forces import pair as pairmod
+from .forces.drag import one_body_and_reduce, stresslet
+from .integrate import kick, kick_drift
+from .neighbors import VerletList
+
+RADIUS = 0.5
+MASS = 1.0
+INERTIA = 0.4 * MASS * RADIUS**2  # (2/5) m a² = 0.1
+
+
+class SimulationUnstable(RuntimeError):
+    """The integration blew up; the message names the step, the pair, its gap and a timestep to try."""
+
+
+@dataclass
+class ForceSettings:
+    """What the force evaluation includes (a subset of the model, for tests and the preparation protocol)."""
+
+    lubrication: bool = True
+    brownian: bool = True
+    repulsion: bool = True
+    drag: bool = True
+
+
+class NativeEngine:
+    name = "native"
+
+    def __init__(self, config: RunConfig, threads: int | None = None, settings: ForceSettings | None = None,
+                 kT: float | None = None, rate: float | None = None, timestep: float | None = None):
+        self.config = config
+        m = config.model
+        self.settings = settings or ForceSettings(lubrication=m.lubrication, brownian=m.brownian)
+        self.kT = m.kT if kT is None else kT
+        self.rate = config.shear.rate if rate is None else rate
+        self.dt = config.run.timestep if timestep is None else timestep
+        threads = config.run.threads if threads is None else threads
+        if threads:
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        r_lub = 2 * RADIUS + m.lubrication_outer_gap
+        self.cutoff = max(r_lub if self.settings.lubrication else 0.0, m.yukawa_cutoff)
+        self.verlet = VerletList(self.cutoff, config.run.skin)
+        self.params = np.zeros(pairmod.N_PARAMS)
+        p = self.params
+        p[pairmod.P_A] = RADIUS
+        p[pairmod.P_ETA0] = m.solvent_viscosity
+        p[pairmod.P_XI_IN] = m.lubrication_inner_gap / RADIUS
+        p[pairmod.P_R_LUB] = r_lub
+        p[pairmod.P_YUK_A] = m.yukawa_A
+        p[pairmod.P_YUK_KAPPA] = m.yukawa_kappa
+        p[pairmod.P_R_YUK] = m.yukawa_cutoff
+        p[pairmod.P_LUB] = float(self.settings.lubrication)
+        p[pairmod.P_REP] = float(self.settings.repulsion)
+        self._n = -1
+        self.last_virial = None
+        self.last_particle_virial = None
+        self.force_time = 0.0
+        self.steps_done = 0
+
+    # ------------------------------------------------------------------ buffers
+    def _allocate(self, n: int) -> None:
+        if n == self._n:
+            return
+        c = pairmod.N_CHUNKS
+        self.force = np.zeros((n, 3))
+        self.torque = np.zeros((n, 3))
+        self.force_buf = np.zeros((c, n, 3))
+        self.torque_buf = np.zeros((c, n, 3))
+        self.virial_buf = np.zeros((c, pairmod.N_FORCE_LAWS * 9))
+        self.particle_buf_empty = np.zeros((c, 1, pairmod.N_FORCE_LAWS * 9))
+        self.particle_buf = None
+        self.disp = np.zeros((n, 3))
+        self._n = n
+
+    def _update_params(self) -> None:
+        p = self.params
+        p[pairmod.P_KT] = self.kT
+        p[pairmod.P_DT] = self.dt
+        p[pairmod.P_RATE] = self.rate
+        p[pairmod.P_BROWN] = float(self.settings.brownian and self.kT > 0)
+
+    # ------------------------------------------------------------------ forces
+    def compute_forces(self, state: State, step: int, want_virial: bool = False,
+                       want_particle: bool = False) -> None:
+        """Forces and torques at the state's positions and velocities with the Brownian draw of ``step``."""
+        self._allocate(state.n)
+        self._update_params()
+        box = state.box
+        if self.verlet.row_start is None:
+            self.rebuild(state)
+        if want_particle:
+            if self.particle_buf is None or self.particle_buf.shape[1] != state.n:
+                self.particle_buf = np.zeros((pairmod.N_CHUNKS, state.n, pairmod.N_FORCE_LAWS * 9))
+            pbuf = self.particle_buf
+        else:
+            pbuf = self.particle_buf_empty
+        t0 = _time.perf_counter()
+        pairmod.pair_forces(state.positions, state.velocities, state.omegas, self.verlet.row_start,
+                            self.verlet.neighbors, box.lx, box.ly, box.lz, box.shift, self.params, state.seed, step,
+                            self.force_buf, self.torque_buf, want_virial, self.virial_buf, want_particle, pbuf)
+        one_body_and_reduce(state.positions, state.velocities, state.omegas, self.force_buf, self.torque_buf,
+                            self.force, self.torque, self.config.model.solvent_viscosity, RADIUS, self.rate,
+                            self.kT, self.dt, state.seed, step, self.settings.drag,
+                            self.settings.brownian and self.kT > 0)
+        self.force_time += _time.perf_counter() - t0
+        if want_virial:
+            self.last_virial = self.virial_buf.sum(axis=0).reshape(pairmod.N_FORCE_LAWS, 3, 3)
+        if want_particle:
+            self.last_particle_virial = pbuf.sum(axis=0).reshape(state.n, pairmod.N_FORCE_LAWS, 3, 3)
+
+    def rebuild(self, state: State) -> None:
+        self.verlet.build(state.positions, state.box)
+        self.disp[:] = 0.0
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, state: State, want_virial: bool = False, want_particle: bool = False) -> None:
+        """One velocity-Verlet step; needs ``self.force``/``self.torque`` of the previous evaluation."""
+        box = state.box
+        lz = box.lz
+        box.strain += self.rate * self.dt
+        shift = box.shift
+        step_disp, total_disp = kick_drift(state.positions, state.velocities, state.omegas, self.force, self.torque,
+                                           self.disp, self.dt, 1.0 / MASS, 1.0 / INERTIA, box.lx, box.ly, lz,
+                                           shift, self.rate)
+        state.step += 1
+        state.time += self.dt
+        limit = 0.1 + self.rate * lz * self.dt
+        if not step_disp < limit:
+            self._diagnose(state, step_disp)
+        if self.verlet.needs_rebuild(total_disp, box.strain, lz):
+            self.rebuild(state)
+        self.compute_forces(state, state.step, want_virial, want_particle)
+        kick(state.velocities, state.omegas, self.force, self.torque, self.dt, 1.0 / MASS, 1.0 / INERTIA)
+        self.steps_done += 1
+
+    def run(self, state: State, n_steps: int, observer) -> State:
+        """Advance ``n_steps``, handing samples, frames and checkpoints to ``observer`` on their step triggers.
+
+        Triggers are multiples of the absolute step, so a resumed run samples the same steps. The neighbour list is
+        rebuilt after every checkpoint so that a run resumed from it follows the uninterrupted one bit for bit.
+        """
+        self.start(state, getattr(observer, "restored_forces", None))
+        end = state.step + n_steps
+        se, te, ce = observer.sample_every, observer.trajectory_every, observer.checkpoint_every
+        while state.step < end:
+            nxt = state.step + 1
+            want_sample = nxt % se == 0
+            want_frame = nxt % te == 0 or nxt == end
+            self.step(state, want_sample or want_frame, want_frame)
+            if want_sample:
+                observer.on_sample(state, self.observables(state))
+            if want_frame:
+                observer.on_frame(state, particle_stress(state, self.last_particle_virial,
+                                                         self.config.model.solvent_viscosity, self.rate))
+            if nxt % ce == 0 or nxt == end:
+                observer.on_checkpoint(state, self.saved_forces())
+                self.verlet.invalidate()
+        return state
+
+    def start(self, state: State, forces: dict | None = None) -> None:
+        """Prepare to step from ``state``: restore the forces of a checkpoint, or evaluate them at ``state.step``."""
+        self._allocate(state.n)
+        self.verlet.invalidate()
+        self.disp[:] = 0.0
+        if forces is not None and "force" in forces and forces["force"].shape == (state.n, 3):
+            self.force[:] = forces["force"]
+            self.torque[:] = forces["torque"]
+        else:
+            self.compute_forces(state, state.step)
+
+    def saved_forces(self) -> dict:
+        return {"force": self.force.copy(), "torque": self.torque.copy()}
+
+    def _diagnose(self, state: State, step_disp: float) -> None:
+        box = state.box
+        msg = f"integration unstable at step {state.step} (strain {box.strain:.4g}): "
+        msg += f"largest displacement in one step {step_disp:.3g} d"
+        if self.verlet.row_start is not None and np.all(np.isfinite(state.positions)):
+            i, j, gap = pairmod.closest_pair(state.positions, self.verlet.row_start, self.verlet.neighbors,
+                                             box.lx, box.ly, box.lz, box.shift)
+            msg += f"; closest pair ({i}, {j}) at surface gap {gap:.3g} d"
+        else:
+            bad = np.flatnonzero(~np.all(np.isfinite(state.positions), axis=1))
+            msg += f"; non-finite positions for particles {bad[:8].tolist()}"
+        msg += (f". Timestep {self.dt:g} is too large for the lubrication stiffness "
+                f"(explicit stability needs roughly dt < 2 m / (4 a_sq(h_in)) ≈ {self.stable_timestep_estimate():.2g}); "
+                f"try run.timestep = {self.dt / 4:g}")
+        raise SimulationUnstable(msg)
+
+    def stable_timestep_estimate(self) -> float:
+        from .forces.lubrication import resistances
+
+        m = self.config.model
+        if not self.settings.lubrication:
+            return 2.0 / math.sqrt(m.yukawa_A * m.yukawa_kappa * 2.0 / MASS)
+        a_sq = resistances(m.lubrication_inner_gap / RADIUS, m.solvent_viscosity, RADIUS)[0]
+        return 2.0 * MASS / (4.0 * a_sq)
+
+    # ------------------------------------------------------------------ observables
+    def observables(self, state: State) -> dict:
+        """Stress split by force, pressure, temperatures and viscosity of the last evaluation (needs a virial)."""
+        return measure(state, self.last_virial, self.config.model.solvent_viscosity, self.rate)
+
+
+def measure(state: State, pair_virial: np.ndarray, eta0: float, rate: float) -> dict:
+    """Thermo row from the per-law pair virial Σ ½ d⊗F (shape (laws, 3, 3)) and the state's velocities."""
+    volume = state.box.volume
+    n = state.n
+    vprime = state.velocities.copy()
+    vprime[:, 0] -= rate * state.positions[:, 2]
+    kinetic = -MASS * (vprime.T @ vprime)
+    wprime = state.omegas.copy()
+    wprime[:, 1] -= 0.5 * rate
+    parts = {name: pair_virial[k] for k, name in enumerate(pairmod.FORCE_LAW_NAMES)}
+    parts["stresslet"] = n * stresslet(eta0, RADIUS, rate)
+    parts["kinetic"] = kinetic
+    total = sum(parts.values()) / volume
+    dof = max(3 * n - 3, 1)
+    row = {
+        "step": state.step, "time": state.time, "strain": state.box.strain,
+        "sigma_xx": total[0, 0], "sigma_yy": total[1, 1], "sigma_zz": total[2, 2],
+        "sigma_xz": total[0, 2], "sigma_zx": total[2, 0], "sigma_xy": total[0, 1], "sigma_yz": total[1, 2],
+        "pressure": -np.trace(total) / 3.0,
+        "temperature": float((vprime**2).sum() * MASS / dof),
+        "temperature_rot": float((wprime**2).sum() * INERTIA / (3 * n)),
+    }
+    row["viscosity"] = total[0, 2] / (eta0 * rate) if rate > 0 else float("nan")
+    row["viscosity_r"] = 1.0 + row["viscosity"]
+    for name, tensor in parts.items():
+        row[f"sigma_xz_{name}"] = tensor[0, 2] / volume
+    for name, tensor in parts.items():
+        row[f"pressure_{name}"] = -np.trace(tensor) / volume / 3.0
+    return row
+
+
+def particle_stress(state: State, particle_virial: np.ndarray, eta0: float, rate: float) -> dict:
+    """Per-particle stress σ^i (stress × volume), total (N, 3, 3) and the xz part of every law (shared/MODEL.md)."""
+    vprime = state.velocities.copy()
+    vprime[:, 0] -= rate * state.positions[:, 2]
+    kinetic = -MASS * vprime[:, :, None] * vprime[:, None, :]
+    s = stresslet(eta0, RADIUS, rate)
+    total = particle_virial.sum(axis=1) + kinetic + s[None]
+    out = {"stress": total}
+    for k, name in enumerate(pairmod.FORCE_LAW_NAMES):
+        out[f"stress_xz_{name}"] = particle_virial[:, k, 0, 2]
+    out["stress_xz_stresslet"] = np.full(state.n, s[0, 2])
+    out["stress_xz_kinetic"] = kinetic[:, 0, 2]
+    return out

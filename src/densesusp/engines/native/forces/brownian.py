@@ -1,0 +1,61 @@
+"""Brownian forces and torques consistent with the whole resistance (fluctuation–dissipation).
+
+Per particle per step: three force numbers of variance 2 kT (6π η0 a)/Δt and three torque numbers of variance
+2 kT (8π η0 a³)/Δt. Per lubricated pair, counted once: one squeeze number along n, two shear numbers and two pump
+numbers in an orthonormal basis (e1, e2) ⊥ n, each of variance 2 kT a_mode(ξ_eff)/Δt. A squeeze or shear number f
+acts as +f on i and −f on j with torque a n × f on both; a pump number t as +t on i and −t on j. Numbers are
+zero-mean uniform (as LAMMPS), from the counter-based generator in ``rng``.
+"""
+
+import math
+
+from numba import njit
+
+from ..rng import STREAM_PAIR, counter_key, unit_uniform
+
+
+@njit(inline="always", cache=True)
+def perpendicular_basis(nx, ny, nz):
+    """An orthonormal pair (e1, e2) ⊥ n, built from the axis least aligned with n."""
+    ax = abs(nx)
+    ay = abs(ny)
+    az = abs(nz)
+    if ax <= ay and ax <= az:  # e1 = n × x̂ normalised
+        e1x, e1y, e1z = 0.0, nz, -ny
+    elif ay <= az:  # n × ŷ
+        e1x, e1y, e1z = -nz, 0.0, nx
+    else:  # n × ẑ
+        e1x, e1y, e1z = ny, -nx, 0.0
+    inv = 1.0 / math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+    e1x *= inv
+    e1y *= inv
+    e1z *= inv
+    e2x = ny * e1z - nz * e1y
+    e2y = nz * e1x - nx * e1z
+    e2z = nx * e1y - ny * e1x
+    return e1x, e1y, e1z, e2x, e2y, e2z
+
+
+@njit(inline="always", cache=True)
+def brownian_pair(i, j, n_particles, seed, step, nx, ny, nz, a, amp_sq, amp_sh, amp_pu):
+    """Brownian force on i, torque on i and torque on j of one pair; amplitudes are sqrt(2 kT a_mode / Δt)."""
+    key = counter_key(seed, step, STREAM_PAIR, i * n_particles + j)
+    u_sq = amp_sq * unit_uniform(key, 0)
+    u_s1 = amp_sh * unit_uniform(key, 1)
+    u_s2 = amp_sh * unit_uniform(key, 2)
+    u_p1 = amp_pu * unit_uniform(key, 3)
+    u_p2 = amp_pu * unit_uniform(key, 4)
+    e1x, e1y, e1z, e2x, e2y, e2z = perpendicular_basis(nx, ny, nz)
+    shx = u_s1 * e1x + u_s2 * e2x
+    shy = u_s1 * e1y + u_s2 * e2y
+    shz = u_s1 * e1z + u_s2 * e2z
+    fx = u_sq * nx + shx
+    fy = u_sq * ny + shy
+    fz = u_sq * nz + shz
+    tsx = a * (ny * shz - nz * shy)
+    tsy = a * (nz * shx - nx * shz)
+    tsz = a * (nx * shy - ny * shx)
+    tpx = u_p1 * e1x + u_p2 * e2x
+    tpy = u_p1 * e1y + u_p2 * e2y
+    tpz = u_p1 * e1z + u_p2 * e2z
+    return fx, fy, fz, tsx + tpx, tsy + tpy, tsz + tpz, tsx - tpx, tsy - tpy, tsz - tpz

@@ -1,0 +1,198 @@
+"""The fused pair pass: lubrication, pair Brownian forces and Yukawa repulsion over the half Verlet list.
+
+One loop over the pairs evaluates every pair law (``lubrication``, ``brownian``, ``yukawa``) so the geometry is
+computed once. Threads work on contiguous row blocks ("chunks"); each chunk accumulates into its own force
+buffer, so Newton's third law is applied without atomics and the result does not depend on thread scheduling.
+The chunk count is fixed (``N_CHUNKS``), so results are also independent of the thread count.
+
+Pair virial (shared/MODEL.md, Observables): with d = r_j − r_i and F the force on i from j, each of i and j gets
+``½ d_α F_β`` (= −½ r^ij_α F^ij_β, LAMMPS's order), accumulated per force law.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..neighbors import minimum_image
+from .brownian import brownian_pair
+from .lubrication import lubrication_pair, resistances
+from .yukawa import yukawa_magnitude
+
+N_CHUNKS = 8
+
+# parameter vector layout
+P_A, P_ETA0, P_KT, P_DT, P_XI_IN, P_R_LUB, P_YUK_A, P_YUK_KAPPA, P_R_YUK, P_RATE = range(10)
+P_LUB, P_BROWN, P_REP = 10, 11, 12
+N_PARAMS = 13
+
+# force laws in the stress split
+F_LUB, F_BROWN, F_REP, F_CONTACT, F_FRICTION = range(5)
+N_FORCE_LAWS = 5
+FORCE_LAW_NAMES = ("lubrication", "brownian", "repulsion", "contact", "friction")
+
+
+@njit(inline="always", cache=True)
+def _tally(buf, law, dx, dy, dz, fx, fy, fz, weight):
+    b = law * 9
+    buf[b + 0] += weight * dx * fx
+    buf[b + 1] += weight * dx * fy
+    buf[b + 2] += weight * dx * fz
+    buf[b + 3] += weight * dy * fx
+    buf[b + 4] += weight * dy * fy
+    buf[b + 5] += weight * dy * fz
+    buf[b + 6] += weight * dz * fx
+    buf[b + 7] += weight * dz * fy
+    buf[b + 8] += weight * dz * fz
+
+
+@njit(parallel=True, cache=True)
+def pair_forces(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
+                force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf):
+    """Accumulate pair forces/torques into ``force_buf[c]``, ``torque_buf[c]`` (c = chunk) and, when asked, the
+    global virial per law ``virial_buf[c, law*9 + αβ]`` and the per-particle virial ``particle_buf[c, i, law*9+αβ]``.
+    """
+    n = pos.shape[0]
+    nchunk = force_buf.shape[0]
+    a = params[P_A]
+    eta0 = params[P_ETA0]
+    kT = params[P_KT]
+    dt = params[P_DT]
+    xi_in = params[P_XI_IN]
+    r_lub = params[P_R_LUB]
+    yuk_a = params[P_YUK_A]
+    yuk_kappa = params[P_YUK_KAPPA]
+    r_yuk = params[P_R_YUK]
+    rate = params[P_RATE]
+    use_lub = params[P_LUB] != 0.0
+    use_brown = params[P_BROWN] != 0.0 and kT > 0.0
+    use_rep = params[P_REP] != 0.0
+    rmax = 0.0
+    if use_lub:
+        rmax = r_lub
+    if use_rep and r_yuk > rmax:
+        rmax = r_yuk
+    rmax2 = rmax * rmax
+    noise = 2.0 * kT / dt
+    vrate = rate * lz
+    for c in prange(nchunk):
+        fb = force_buf[c]
+        tb = torque_buf[c]
+        fb[:, :] = 0.0
+        tb[:, :] = 0.0
+        vb = virial_buf[c]
+        if want_virial:
+            vb[:] = 0.0
+        pb = particle_buf[c]
+        if want_particle:
+            pb[:, :] = 0.0
+        lo = (c * n) // nchunk
+        hi = ((c + 1) * n) // nchunk
+        for i in range(lo, hi):
+            for q in range(row_start[i], row_start[i + 1]):
+                j = neighbors[q]
+                dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
+                                              pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
+                r2 = dx * dx + dy * dy + dz * dz
+                if r2 >= rmax2:
+                    continue
+                r = math.sqrt(r2)
+                inv_r = 1.0 / r
+                nx = dx * inv_r
+                ny = dy * inv_r
+                nz = dz * inv_r
+                h = r - 2.0 * a
+                fx = 0.0
+                fy = 0.0
+                fz = 0.0
+                tix = 0.0
+                tiy = 0.0
+                tiz = 0.0
+                tjx = 0.0
+                tjy = 0.0
+                tjz = 0.0
+                if use_lub and r < r_lub:
+                    xi_eff = max(h / a, xi_in)
+                    a_sq, a_sh, a_pu = resistances(xi_eff, eta0, a)
+                    dvx = vel[j, 0] - vel[i, 0] - k * vrate
+                    dvy = vel[j, 1] - vel[i, 1]
+                    dvz = vel[j, 2] - vel[i, 2]
+                    lfx, lfy, lfz, ltix, ltiy, ltiz, ltjx, ltjy, ltjz = lubrication_pair(
+                        nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
+                        omg[j, 0], omg[j, 1], omg[j, 2], a, rate, a_sq, a_sh, a_pu)
+                    fx += lfx
+                    fy += lfy
+                    fz += lfz
+                    tix += ltix
+                    tiy += ltiy
+                    tiz += ltiz
+                    tjx += ltjx
+                    tjy += ltjy
+                    tjz += ltjz
+                    if want_virial:
+                        _tally(vb, F_LUB, dx, dy, dz, lfx, lfy, lfz, 1.0)
+                    if want_particle:
+                        _tally(pb[i], F_LUB, dx, dy, dz, lfx, lfy, lfz, 0.5)
+                        _tally(pb[j], F_LUB, dx, dy, dz, lfx, lfy, lfz, 0.5)
+                    if use_brown:
+                        bfx, bfy, bfz, btix, btiy, btiz, btjx, btjy, btjz = brownian_pair(
+                            i, j, n, seed, step, nx, ny, nz, a,
+                            math.sqrt(noise * a_sq), math.sqrt(noise * a_sh), math.sqrt(noise * a_pu))
+                        fx += bfx
+                        fy += bfy
+                        fz += bfz
+                        tix += btix
+                        tiy += btiy
+                        tiz += btiz
+                        tjx += btjx
+                        tjy += btjy
+                        tjz += btjz
+                        if want_virial:
+                            _tally(vb, F_BROWN, dx, dy, dz, bfx, bfy, bfz, 1.0)
+                        if want_particle:
+                            _tally(pb[i], F_BROWN, dx, dy, dz, bfx, bfy, bfz, 0.5)
+                            _tally(pb[j], F_BROWN, dx, dy, dz, bfx, bfy, bfz, 0.5)
+                if use_rep and r < r_yuk:
+                    f = -yukawa_magnitude(h, yuk_a, yuk_kappa)
+                    rfx = f * nx
+                    rfy = f * ny
+                    rfz = f * nz
+                    fx += rfx
+                    fy += rfy
+                    fz += rfz
+                    if want_virial:
+                        _tally(vb, F_REP, dx, dy, dz, rfx, rfy, rfz, 1.0)
+                    if want_particle:
+                        _tally(pb[i], F_REP, dx, dy, dz, rfx, rfy, rfz, 0.5)
+                        _tally(pb[j], F_REP, dx, dy, dz, rfx, rfy, rfz, 0.5)
+                fb[i, 0] += fx
+                fb[i, 1] += fy
+                fb[i, 2] += fz
+                fb[j, 0] -= fx
+                fb[j, 1] -= fy
+                fb[j, 2] -= fz
+                tb[i, 0] += tix
+                tb[i, 1] += tiy
+                tb[i, 2] += tiz
+                tb[j, 0] += tjx
+                tb[j, 1] += tjy
+                tb[j, 2] += tjz
+
+
+@njit(cache=True)
+def closest_pair(pos, row_start, neighbors, lx, ly, lz, shift):
+    """(i, j, gap) of the pair with the smallest surface gap in the list (for diagnostics)."""
+    best = np.inf
+    bi = -1
+    bj = -1
+    for i in range(pos.shape[0]):
+        for q in range(row_start[i], row_start[i + 1]):
+            j = neighbors[q]
+            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
+                                          pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if r < best:
+                best = r
+                bi = i
+                bj = j
+    return bi, bj, best - 1.0

@@ -1,0 +1,77 @@
+"""thermo.csv: one row per sample (step, time, strain, stress split by force, pressure, temperatures, viscosity).
+
+Rows are flushed as they are written, so a killed run loses nothing that was sampled. On resume the table is
+truncated to the rows at or before the checkpoint step, so no sample is duplicated or lost.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+FIRST_COLUMNS = ["step", "time", "strain", "dt", "viscosity", "viscosity_r", "sigma_xz", "sigma_zx", "pressure",
+                 "temperature", "temperature_rot"]
+
+
+def _format(value) -> str:
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    v = float(value)
+    return repr(v) if math.isfinite(v) else "nan"
+
+
+class ThermoWriter:
+    def __init__(self, path: str | Path, resume_step: int | None = None):
+        self.path = Path(path)
+        self.columns: list[str] | None = None
+        if resume_step is not None and self.path.exists():
+            truncate_after(self.path, resume_step)
+            with open(self.path, newline="") as fh:
+                header = next(csv.reader(fh), None)
+            self.columns = header
+            self._fh = open(self.path, "a", newline="")
+        else:
+            self._fh = open(self.path, "w", newline="")
+        self._writer = csv.writer(self._fh)
+
+    def write(self, row: dict) -> None:
+        if self.columns is None:
+            self.columns = [c for c in FIRST_COLUMNS if c in row] + sorted(c for c in row if c not in FIRST_COLUMNS)
+            self._writer.writerow(self.columns)
+        self._writer.writerow([_format(row.get(c, float("nan"))) for c in self.columns])
+        self._fh.flush()
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+def truncate_after(path: Path, step: int) -> None:
+    """Keep the header and the rows with ``step`` ≤ the given step (atomic rewrite)."""
+    path = Path(path)
+    lines = path.read_text().splitlines(keepends=True)
+    if not lines:
+        return
+    keep = [lines[0]]
+    for line in lines[1:]:
+        head = line.split(",", 1)[0]
+        try:
+            if int(head) <= step and line.endswith("\n"):
+                keep.append(line)
+        except ValueError:
+            continue
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(keep))
+    tmp.replace(path)
+
+
+def read_thermo(path: str | Path) -> dict[str, np.ndarray]:
+    """thermo.csv as a dict of numpy columns (``pandas.read_csv`` reads it too)."""
+    with open(path, newline="") as fh:
+        reader = csv.reader(fh)
+        header = next(reader)
+        rows = [r for r in reader if len(r) == len(header)]
+    data = np.array(rows, dtype=float).reshape(-1, len(header))
+    return {name: data[:, k] for k, name in enumerate(header)}
