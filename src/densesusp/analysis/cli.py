@@ -1,0 +1,63 @@
+"""``densesusp analyze DIR_OR_GSD --out DIR [--start --stop --stride --layer-tolerance ...]``.
+
+Wire into the main CLI with ``add_parser(subparsers)`` and ``run_from_args(args)``, or call
+``main_analyze(argv)`` directly (``python -m densesusp.analysis.cli RUN_DIR``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    p.add_argument("path", metavar="DIR_OR_GSD", help="run directory holding trajectory.gsd, or a .gsd file")
+    p.add_argument("--out", default=None, help="output directory (default: RUN/analysis)")
+    p.add_argument("--start", type=int, default=0, help="first frame (Python index, negative counts from the end)")
+    p.add_argument("--stop", type=int, default=None, help="stop before this frame (default: the end)")
+    p.add_argument("--stride", type=int, default=1, help="analyse every STRIDE-th frame")
+    p.add_argument("--layer-tolerance", type=float, default=0.45,
+                   help="layer-mates have |dz| < this (d; paper: 0.45, methods 0.4)")
+    p.add_argument("--psi-mode", choices=("nearest", "cutoff"), default="nearest",
+                   help="psi6/psi4 neighbours: N nearest layer-mates (6/4) or all with r_xy < 1.3 d")
+    p.add_argument("--stress-threshold", type=float, default=15000.0,
+                   help="high-stress threshold on sigma^i_xz (stress x volume, kT)")
+    p.add_argument("--stress-quantile", type=float, default=0.99, help="high-stress selection by quantile")
+    p.add_argument("--strain-window", type=float, default=5.0, help="steady-state strain window of thermo.csv")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def add_parser(subparsers):
+    """Add the ``analyze`` subcommand to an argparse subparsers object."""
+    p = subparsers.add_parser("analyze", help="every observable of MODEL.md over a trajectory",
+                              description="Analyse a run: density profile and layers, in-layer g and psi6/psi4, "
+                                          "local volume fraction, stress localisation, contact network, "
+                                          "Steinhardt order, 3D g(r), rheology. Writes summary.json, "
+                                          "particles.npz and profile CSVs.")
+    add_arguments(p)
+    p.set_defaults(func=run_from_args)
+    return p
+
+
+def run_from_args(args) -> int:
+    from .driver import analyze
+
+    summary = analyze(args.path, args.out, start=args.start, stop=args.stop, stride=args.stride,
+                      progress=not args.no_progress, layer_tolerance=args.layer_tolerance, psi_mode=args.psi_mode,
+                      stress_threshold=args.stress_threshold, stress_quantile=args.stress_quantile,
+                      strain_window=args.strain_window)
+    last = summary["last"]
+    print(f"analysed {len(summary['frames'])} frame(s); last: strain {last['strain']:.4g}, "
+          f"ordered fraction {last['ordered_fraction']:.3f}, <psi6> {last['mean_psi6']:.3f}, "
+          f"layers {last['n_layers']} (spacing {last['layer_spacing']})")
+    return 0
+
+
+def main_analyze(argv=None) -> int:
+    p = add_arguments(argparse.ArgumentParser(prog="densesusp analyze"))
+    return run_from_args(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main_analyze())

@@ -1,0 +1,215 @@
+"""Run-level driver: every observable over the frames of a trajectory.
+
+``analyze(path, out_dir)`` reads ``trajectory.gsd`` (``path`` a run directory or a .gsd file), applies each
+analysis class to frames ``start:stop:stride`` with a progress bar, and writes into ``out_dir``:
+
+- ``summary.json``: parameters, per-frame scalars (step, strain, ordered_fraction, mean_psi6, mean_psi4,
+  mean_q4, mean_q6, layer_spacing, n_layers, layer_contrast, mean_local_phi, high_stress_fraction,
+  stress quantile threshold, contact-network numbers), and the rheology of ``thermo.csv`` when present;
+- ``particles.npz``: per particle of the last analysed frame (psi6, psi4, psi6_coarse, psi4_coarse, q4, q6,
+  w4hat, w6hat, local_phi, sigma_xz and its parts when present, cluster label with contacts, positions);
+- ``rho_z.csv``, ``psi6_z.csv``, ``gr_xy.csv``, ``gr3d.csv``: profiles of the last frame, with the mean over
+  the analysed frames beside it.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .bond_order import LayerBondOrder
+from .contacts import ContactNetwork
+from .density import DensityProfile
+from .frame import gsd_length, read_frames
+from .local_density import LocalVolumeFraction
+from .pair_correlation import RDF3D, InLayerRDF
+from .rheology import Rheology
+from .steinhardt import SteinhardtOrder
+from .stress import StressLocalisation, TimeAveragedStress
+
+
+def resolve_trajectory(path) -> Path:
+    """A run directory (holding trajectory.gsd) or a .gsd file → the .gsd path."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "trajectory.gsd"
+    if not p.is_file():
+        raise FileNotFoundError(f"analyze: no trajectory at {p} (give a run directory or a .gsd file)")
+    return p
+
+
+def _write_csv(path: Path, header, columns) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for row in zip(*columns):
+            w.writerow([f"{v:.8g}" for v in row])
+
+
+def _clean(x):
+    """JSON-safe scalars (NaN → None)."""
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not np.isfinite(x) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5.0, local_radius=5.0,
+                  stress_threshold=15000.0, stress_quantile=0.99, contacts=True, steinhardt=True, rdf3d=True,
+                  gr_xy=True):
+    """All observables of one frame: returns (scalars dict, objects dict)."""
+    box = frame.box
+    half = 0.5 * min(box.lx, box.ly, box.lz)
+    objs = {}
+    objs["density"] = DensityProfile().compute(frame)
+    objs["order"] = LayerBondOrder(layer_tolerance=layer_tolerance, mode=psi_mode).compute(frame)
+    objs["local_phi"] = LocalVolumeFraction(min(local_radius, 0.999 * half)).compute(frame)
+    if gr_xy:
+        objs["gr_xy"] = InLayerRDF(r_max=min(gr_r_max, 0.999 * 0.5 * min(box.lx, box.ly)),
+                                   layer_tolerance=layer_tolerance).compute(frame)
+    if rdf3d:
+        objs["gr3d"] = RDF3D(r_max=min(gr_r_max, 0.9 * half)).compute(frame)
+    if steinhardt:
+        objs["steinhardt"] = SteinhardtOrder().compute(frame)
+    if frame.stress is not None:
+        objs["stress"] = StressLocalisation(stress_threshold, stress_quantile).compute(
+            frame, local_phi=objs["local_phi"].local_phi)
+    if contacts and frame.contacts is not None:
+        objs["contacts"] = ContactNetwork().compute(frame)
+    d, o, lp = objs["density"], objs["order"], objs["local_phi"]
+    s = {
+        "step": int(frame.step), "strain": float(frame.strain), "n_particles": frame.n,
+        "volume_fraction": frame.volume_fraction,
+        "ordered_fraction": o.ordered_fraction, "mean_psi6": o.mean_psi6, "mean_psi4": o.mean_psi4,
+        "mean_psi6_coarse": float(o.psi6_coarse.mean()), "mean_psi4_coarse": float(o.psi4_coarse.mean()),
+        "layer_spacing": d.layer_spacing, "n_layers": d.n_layers, "layer_contrast": d.contrast,
+        "mean_local_phi": float(lp.local_phi.mean()), "std_local_phi": float(lp.local_phi.std()),
+    }
+    if "steinhardt" in objs:
+        s["mean_q4"] = objs["steinhardt"].mean_q4
+        s["mean_q6"] = objs["steinhardt"].mean_q6
+        s["mean_w6hat"] = float(np.mean(objs["steinhardt"].w6hat))
+    if "stress" in objs:
+        st = objs["stress"]
+        s.update(high_stress_fraction=st.high_fraction, stress_threshold=st.threshold,
+                 stress_quantile=st.quantile, stress_quantile_threshold=st.quantile_threshold,
+                 mean_phi_high_stress=st.mean_phi_high, mean_sigma_xz=float(st.sigma_xz.mean()))
+    if "contacts" in objs:
+        c = objs["contacts"]
+        s.update(n_contacts=c.n_contacts, mean_coordination=c.mean_coordination, n_clusters=c.n_clusters,
+                 largest_cluster_size=c.largest_cluster_size, largest_cluster_fraction=c.largest_cluster_fraction,
+                 percolating=c.largest_percolates, percolation_dimension=c.dimension(),
+                 percolation_directions=[bool(v) for v in c.cluster_directions[c.largest_cluster]])
+    return s, objs
+
+
+def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride: int = 1, progress: bool = True,
+            layer_tolerance: float = 0.45, psi_mode: str = "nearest", stress_threshold: float = 15000.0,
+            stress_quantile: float = 0.99, strain_window: float = 5.0) -> dict:
+    """Analyse frames ``start:stop:stride`` of a run; writes into ``out_dir`` (default RUN/analysis).
+
+    Returns the summary dict (also written as summary.json).
+    """
+    traj = resolve_trajectory(path)
+    out = Path(out_dir) if out_dir is not None else traj.parent / "analysis"
+    out.mkdir(parents=True, exist_ok=True)
+    n_total = gsd_length(traj)
+    indices = list(range(*slice(start, stop, stride).indices(n_total)))
+    if not indices:
+        raise ValueError(f"analyze: no frames selected ({n_total} frames, start={start}, stop={stop}, stride={stride})")
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(indices), desc="analyze", unit="frame")
+    per_frame = []
+    sums = {}
+    tavg = TimeAveragedStress()
+    last = None
+    for frame in read_frames(traj, start, stop, stride):
+        s, objs = analyze_frame(frame, layer_tolerance=layer_tolerance, psi_mode=psi_mode,
+                                stress_threshold=stress_threshold, stress_quantile=stress_quantile)
+        per_frame.append(s)
+        tavg.accumulate(frame)
+        for key, val in (("rho", objs["density"].rho), ("psi6_z", objs["order"].psi6_z),
+                         ("psi4_z", objs["order"].psi4_z), ("gr_xy", objs["gr_xy"].gr_all),
+                         ("gr3d", objs["gr3d"].gr)):
+            if key in sums and sums[key].shape == val.shape:
+                sums[key] += val
+            else:
+                sums[key] = val.astype(float).copy()
+        last = (frame, objs)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(strain=f"{frame.strain:.3g}", ordered=f"{s['ordered_fraction']:.2f}")
+    if bar is not None:
+        bar.close()
+    nf = len(per_frame)
+    frame, objs = last
+    # ------------------------------------------------------------ particles.npz
+    o, st, lp = objs["order"], objs.get("steinhardt"), objs["local_phi"]
+    arrays = dict(positions=frame.positions, psi6=o.psi6, psi4=o.psi4, psi6_coarse=o.psi6_coarse,
+                  psi4_coarse=o.psi4_coarse, local_phi=lp.local_phi, n_local=lp.n_local,
+                  layer_coordination=o.shell_count, step=np.array(frame.step), strain=np.array(frame.strain),
+                  box=np.array(frame.box.gsd_box()))
+    if st is not None:
+        arrays.update(q4=st.q4, q6=st.q6, w4hat=st.w4hat, w6hat=st.w6hat)
+    if frame.stress is not None:
+        arrays["sigma_xz"] = frame.stress[:, 2]
+        arrays["sigma_zx"] = frame.stress[:, 6]
+        arrays["stress"] = frame.stress
+        arrays["high_stress"] = objs["stress"].high_stress
+        if tavg.n_frames > 1:
+            arrays["sigma_xz_time_averaged"] = tavg.sigma_xz
+        for k, v in frame.stress_xz_parts.items():
+            arrays[f"sigma_xz_{k}"] = v
+    if "contacts" in objs:
+        arrays["cluster"] = objs["contacts"].labels
+        arrays["contact_coordination"] = objs["contacts"].coordination
+    np.savez_compressed(out / "particles.npz", **arrays)
+    # ------------------------------------------------------------ profiles
+    d = objs["density"]
+    _write_csv(out / "rho_z.csv", ["z", "rho", "rho_mean"], [d.z, d.rho, sums["rho"] / nf])
+    _write_csv(out / "psi6_z.csv", ["z", "psi6", "psi4", "psi6_mean", "psi4_mean", "count"],
+               [o.z, o.psi6_z, o.psi4_z, sums["psi6_z"] / nf, sums["psi4_z"] / nf, o.slice_count])
+    g = objs["gr_xy"]
+    _write_csv(out / "gr_xy.csv", ["r", "g_all", "g_all_mean"] + [f"g_z{zc:.3f}" for zc in g.z],
+               [g.r, g.gr_all, sums["gr_xy"] / nf] + list(g.gr))
+    g3 = objs["gr3d"]
+    _write_csv(out / "gr3d.csv", ["r", "g", "g_mean"], [g3.r, g3.gr, sums["gr3d"] / nf])
+    # ------------------------------------------------------------ summary
+    summary = {
+        "trajectory": str(traj), "frames": indices, "n_frames_total": n_total,
+        "parameters": {"layer_tolerance": layer_tolerance, "psi_mode": psi_mode, "ordered_threshold": 0.6,
+                       "slice_width": 2.0, "local_phi_radius": 5.0, "stress_threshold": stress_threshold,
+                       "stress_quantile": stress_quantile, "steinhardt_neighbors": 12, "gr_bin": 0.05},
+        "per_frame": per_frame,
+        "last": per_frame[-1],
+        "layer_peaks_last": objs["density"].peaks.tolist(),
+    }
+    if frame.stress is not None and tavg.n_frames > 1:
+        ta = StressLocalisation(stress_threshold, stress_quantile).compute(sigma_xz=tavg.sigma_xz,
+                                                                           local_phi=lp.local_phi)
+        summary["time_averaged_stress"] = {"n_frames": tavg.n_frames, "high_stress_fraction": ta.high_fraction,
+                                           "quantile_threshold": ta.quantile_threshold}
+    thermo = traj.parent / "thermo.csv"
+    if thermo.is_file():
+        try:
+            rh = Rheology(window=strain_window).compute(thermo)
+            summary["rheology"] = {"steady_state_strain": rh.steady_state_strain, "strain_window": rh.strain_window,
+                                   "stats": rh.stats}
+        except (ValueError, StopIteration) as exc:  # a thermo table without the needed columns
+            summary["rheology"] = {"error": str(exc)}
+    with open(out / "summary.json", "w") as fh:
+        json.dump(_clean(summary), fh, indent=1)
+    return summary
