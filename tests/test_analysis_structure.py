@@ -1,0 +1,59 @@
+"""Local volume fraction, 3D and in-layer g(r) on reference configurations."""
+
+import numpy as np
+import pytest
+
+from densesusp.analysis import RDF3D, Frame, InLayerRDF, LocalVolumeFraction
+from densesusp.analysis.testing import fcc_at, ideal_gas, triangular_layers
+
+
+@pytest.mark.parametrize("strain", [0.0, 0.25])
+def test_local_phi_uniform_lattice(strain):
+    # strain 0.25 with 8 cells: shift = 2 cells, a lattice translation
+    pos, lengths = fcc_at(8, 0.54)
+    lp = LocalVolumeFraction().compute(Frame.from_arrays(pos, lengths, strain=strain))
+    assert np.all(lp.n_local == lp.n_local[0])  # every particle sees the same environment
+    # the count is the number of lattice sites within 5 d (self included): equal to the global φ up to
+    # the discreteness of the lattice shells (≈ 3 % at R = 5)
+    a = lengths[0] / 8
+    g = np.stack(np.meshgrid(*[np.arange(-5, 6)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    sites = ((g[:, None] + basis[None]) * a).reshape(-1, 3)
+    assert lp.n_local[0] == np.sum(np.einsum("ij,ij->i", sites, sites) < 25.0)
+    assert lp.local_phi.mean() == pytest.approx(0.54, rel=0.03)
+    assert lp.global_phi == pytest.approx(0.54)
+
+
+def test_local_phi_counts_self_and_images():
+    f = Frame.from_arrays([[1.0, 1.0, 0.2], [1.0 + 3.0 + 0.5, 1.0, 11.9]], (12.0, 12.0, 12.0), strain=0.25)
+    # particle 1 sits 0.3 below particle 0's image across the z face, which is shifted by +3 in x
+    lp = LocalVolumeFraction(radius=1.0).compute(f)
+    assert np.array_equal(lp.n_local, [2, 2])
+    f2 = Frame.from_arrays(f.positions, f.box, strain=0.0)
+    assert np.array_equal(LocalVolumeFraction(radius=1.0).compute(f2).n_local, [1, 1])
+
+
+def test_ideal_gas_g_is_one():
+    pos, lengths = ideal_gas(40000, (34.0, 34.0, 34.0), seed=7)
+    f = Frame.from_arrays(pos, lengths, strain=0.41)
+    g3 = RDF3D(r_max=5.0).compute(f)
+    assert np.abs(g3.gr[g3.r > 1.0].mean() - 1.0) < 0.01
+    assert np.abs(g3.gr[g3.r > 1.0] - 1.0).max() < 0.1
+    g2 = InLayerRDF(r_max=5.0).compute(f)
+    big = g2.r > 1.0
+    assert np.abs(g2.gr_all[big].mean() - 1.0) < 0.01
+    assert np.abs(g2.gr_all[big] - 1.0).max() < 0.1
+    assert np.nanmean(g2.gr[:, big]) == pytest.approx(1.0, abs=0.02)
+    assert g2.gr.shape == (17, 100)
+
+
+def test_in_layer_g_triangular_peaks():
+    pos, lengths = triangular_layers(20, 20, 6)
+    g = InLayerRDF(r_max=3.0, bin_width=0.05).compute(Frame.from_arrays(pos + [0.01, 0.01, 0], lengths))
+    # the triangular shells at 1, √3, 2 hold 6, 6, 6 neighbours: the integral of the peak counts them
+    dens = 399 / (lengths[0] * lengths[1])  # ρ_i = layer-mates of i / (Lx Ly)
+    shell = 2 * np.pi * g.r * g.bin_width * dens * g.gr_all
+    for r0, nn in ((1.0, 6), (np.sqrt(3), 6), (2.0, 6)):
+        sel = np.abs(g.r - r0) < 0.1
+        assert shell[sel].sum() == pytest.approx(nn)
+    assert shell[g.r < 0.9].sum() == 0
