@@ -94,6 +94,7 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         "mean_psi6_coarse": float(o.psi6_coarse.mean()), "mean_psi4_coarse": float(o.psi4_coarse.mean()),
         "layer_spacing": d.layer_spacing, "n_layers": d.n_layers, "layer_contrast": d.contrast,
         "mean_local_phi": float(lp.local_phi.mean()), "std_local_phi": float(lp.local_phi.std()),
+        "local_phi_radius": lp.radius,  # 5 d unless the box is smaller than 10 d
     }
     if "steinhardt" in objs:
         s["mean_q4"] = objs["steinhardt"].mean_q4
