@@ -41,7 +41,7 @@ def make_frame(state: State, rate: float, particle: dict | None = None, contacts
     }
     if particle:
         for key, value in particle.items():
-            value = np.asarray(value, dtype=np.float64)
+            value = np.ascontiguousarray(value, dtype=np.float64)
             if key == "stress":
                 value = value.reshape(state.n, 9)
             log[f"particles/{PREFIX}/{key}"] = value

@@ -206,9 +206,9 @@ class NativeEngine:
         else:
             bad = np.flatnonzero(~np.all(np.isfinite(state.positions), axis=1))
             msg += f"; non-finite positions for particles {bad[:8].tolist()}"
-        msg += (f". Timestep {self.dt:g} is too large for the lubrication stiffness "
-                f"(explicit stability needs roughly dt < 2 m / (4 a_sq(h_in)) ≈ {self.stable_timestep_estimate():.2g}); "
-                f"try run.timestep = {self.dt / 4:g}")
+        stiffness = "lubrication squeeze resistance a_sq(h_in)" if self.settings.lubrication else "Yukawa repulsion"
+        msg += (f". Timestep {self.dt:g} is too large for the {stiffness} (explicit stability needs roughly "
+                f"dt < {self.stable_timestep_estimate():.2g}); try run.timestep = {self.dt / 4:g}")
         raise SimulationUnstable(msg)
 
     def stable_timestep_estimate(self) -> float:
@@ -216,9 +216,10 @@ class NativeEngine:
 
         m = self.config.model
         if not self.settings.lubrication:
-            return 2.0 / math.sqrt(m.yukawa_A * m.yukawa_kappa * 2.0 / MASS)
+            # the Yukawa spring A κ e^(−κh) at a 5 % overlap, reduced mass m/2
+            return 2.0 / math.sqrt(m.yukawa_A * m.yukawa_kappa * math.exp(5.0) * 2.0 / MASS)
         a_sq = resistances(m.lubrication_inner_gap / RADIUS, m.solvent_viscosity, RADIUS)[0]
-        return 2.0 * MASS / (4.0 * a_sq)
+        return 2.0 * MASS / (4.0 * a_sq)  # λ_max ≈ 4 a_sq / m for a clamped pair in a dense packing
 
     # ------------------------------------------------------------------ observables
     def observables(self, state: State) -> dict:

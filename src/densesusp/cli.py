@@ -1,0 +1,155 @@
+"""Command-line interface: ``densesusp run | prepare | analyze | plot``.
+
+Every command takes a TOML config (see ``examples/``); every key is optional and defaults to the paper's model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import __version__
+from .config import ConfigError, RunConfig
+
+EPILOG = """\
+examples:
+  densesusp run examples/quick.toml --out runs/quick        # prepare an amorphous state, then shear it
+  densesusp run examples/quick.toml --out runs/quick        # again: resumes from the last checkpoint
+  densesusp run examples/quick.toml --out runs/r1 --from runs/quick/trajectory.gsd --set shear.rate=1.0
+  densesusp prepare examples/quick.toml --out runs/prep     # lattice -> melt -> quench -> amorphous check
+  densesusp plot runs/quick                                  # viscosity against strain (PNG)
+
+units: d = m = kT = 1, eta0 = 1 (time unit tau = sqrt(m d^2/kT)); flow x, gradient z; Pe = (3/4) pi rate.
+outputs: config.toml (resolved), thermo.csv (pandas.read_csv), trajectory.gsd (OVITO, freud), checkpoint.npz.
+"""
+
+
+def _parse_set(items: list[str]) -> dict:
+    import tomllib
+
+    out = {}
+    for item in items or []:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise ConfigError(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. shear.rate=1.0")
+        key, value = item.split("=", 1)
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = value
+    return out
+
+
+def _load(args) -> RunConfig:
+    overrides = _parse_set(args.set)
+    if getattr(args, "engine", None):
+        overrides["run.engine"] = args.engine
+    if args.config is None:  # the paper's defaults
+        nested: dict = {}
+        for dotted, value in overrides.items():
+            section, key = dotted.split(".", 1)
+            nested.setdefault(section, {})[key] = value
+        return RunConfig.from_dict(nested)
+    return RunConfig.load(args.config, overrides)
+
+
+def cmd_run(args) -> int:
+    from .simulation import run
+
+    cfg = _load(args)
+    print(f"densesusp {__version__}: N = {cfg.system.n_particles}, phi = {cfg.system.volume_fraction}, "
+          f"rate = {cfg.shear.rate} (Pe = {cfg.shear.peclet:.3g}), strain {cfg.shear.strain}, dt = "
+          f"{cfg.run.timestep}, {cfg.n_steps} steps, engine {cfg.run.engine}", file=sys.stderr)
+    state = run(cfg, args.out, args.from_state, progress=not args.quiet,
+                prepare_log=lambda m: print(m, file=sys.stderr))
+    print(f"done: step {state.step}, strain {state.strain:.4g}; outputs in {args.out}", file=sys.stderr)
+    if args.plot:
+        from .plots.rheology import plot_viscosity_vs_strain
+
+        print(f"plot: {plot_viscosity_vs_strain(args.out)}", file=sys.stderr)
+    return 0
+
+
+def cmd_prepare(args) -> int:
+    from .protocol import prepare
+
+    cfg = _load(args)
+    prepare(cfg, args.out, log=lambda m: print(m, file=sys.stderr), progress=not args.quiet)
+    print(f"prepared state: {Path(args.out) / 'prepared.gsd'}", file=sys.stderr)
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from .plots.rheology import plot_viscosity_vs_strain
+
+    print(plot_viscosity_vs_strain(args.run_dir))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="densesusp", formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
+        description="Dense Brownian suspensions of spheres under simple shear: simulate the model of Goyal, "
+                    "Del Gado, Jones & Martys (lubrication + Brownian + Yukawa, optional friction) and analyse "
+                    "layering, in-layer order, local density and stress.")
+    parser.add_argument("--version", action="version", version=f"densesusp {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def common(p, config_required=True):
+        p.add_argument("config", nargs=None if config_required else "?", type=Path,
+                       help="TOML run configuration (sections [system] [model] [shear] [prepare] [run])")
+        p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                       help="override one config value, e.g. --set shear.rate=1.0 (repeatable)")
+        p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    p = sub.add_parser("run", help="prepare (unless --from) and shear; resumes an existing run directory",
+                       formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
+    common(p, config_required=False)
+    p.add_argument("--out", required=True, type=Path, help="run directory (created; resumed if it has a checkpoint)")
+    p.add_argument("--from", dest="from_state", type=Path,
+                   help="start from this state: trajectory.gsd (last frame), checkpoint.npz or a run directory")
+    p.add_argument("--engine", choices=["native", "lammps"], help="override run.engine")
+    p.add_argument("--plot", action="store_true", help="write viscosity_vs_strain.png at the end")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("prepare", help="fcc lattice -> melt -> quench -> amorphous check; writes prepared.gsd")
+    common(p, config_required=False)
+    p.add_argument("--out", required=True, type=Path)
+    p.set_defaults(func=cmd_prepare)
+
+    p = sub.add_parser("plot", help="viscosity against strain of a run directory (PNG)")
+    p.add_argument("run_dir", type=Path)
+    p.set_defaults(func=cmd_plot)
+
+    try:
+        from .analysis import cli as analysis_cli
+
+        analysis_cli.add_parser(sub)
+    except (ImportError, AttributeError):
+        pass
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        print(f"densesusp: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("densesusp: interrupted; run the same command again to resume from the last checkpoint",
+              file=sys.stderr)
+        return 130
+    except Exception as exc:  # a diagnosis, not a traceback, for expected failures
+        from .engines.native import SimulationUnstable
+
+        if isinstance(exc, SimulationUnstable):
+            print(f"densesusp: {exc}", file=sys.stderr)
+            return 3
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

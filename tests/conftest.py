@@ -1,0 +1,42 @@
+import numpy as np
+import pytest
+
+from densesusp.box import LeesEdwardsBox
+from densesusp.config import RunConfig
+from densesusp.state import State
+
+
+def two_sphere_state(separation, direction=(0.0, 0.0, 1.0), box_length=10.0, strain=0.0, center=(5.0, 5.0, 5.0)):
+    """Two spheres whose centres are ``separation`` apart along ``direction`` (i → j)."""
+    n = np.asarray(direction, dtype=float)
+    n /= np.linalg.norm(n)
+    c = np.asarray(center, dtype=float)
+    pos = np.array([c - 0.5 * separation * n, c + 0.5 * separation * n])
+    box = LeesEdwardsBox(box_length, box_length, box_length, strain)
+    return State(box.wrap(pos), np.zeros((2, 3)), np.zeros((2, 3)), box)
+
+
+def base_config(**over):
+    over.setdefault("system__n_particles", 2048)
+    return RunConfig().replace(**over)
+
+
+def dense_state(n=400, phi=0.5, seed=3, strain=0.0, rate=1.0):
+    """A dense random-ish state: jittered fcc sites, affine velocities plus noise, random spins."""
+    from densesusp.state import fcc_lattice_state
+
+    st = fcc_lattice_state(n, phi, seed)
+    rng = np.random.default_rng(seed)
+    st.positions += rng.normal(scale=0.015, size=st.positions.shape)
+    st.box.strain = strain
+    st.box.wrap(st.positions)
+    st.velocities = rng.normal(size=(n, 3))
+    st.velocities[:, 0] += rate * st.positions[:, 2]
+    st.omegas = rng.normal(size=(n, 3))
+    st.seed = seed
+    return st
+
+
+@pytest.fixture
+def config():
+    return base_config()

@@ -1,0 +1,140 @@
+"""Dynamics of the native engine: fluctuation–dissipation at rest, exact resume, blow-up diagnosis, run outputs."""
+
+import numpy as np
+import pytest
+
+from conftest import base_config
+from densesusp import simulation
+from densesusp.engines.native import NativeEngine, SimulationUnstable
+from densesusp.io.gsd import read_state
+from densesusp.io.thermo import read_thermo
+from densesusp.protocol import prepare
+
+
+@pytest.fixture(scope="module")
+def small_prepared():
+    # φ = 0.45: a 500-sphere fcc box commensurate with the lattice does not melt at φ = 0.54 within the default
+    # melt (finite-size stabilised crystal); N = 2048 does (see docs/validation.md)
+    cfg = base_config(system__n_particles=500, system__volume_fraction=0.45)
+    state, report = prepare(cfg, None, log=lambda m: None, progress=False)
+    assert report["amorphous"]
+    assert report["lattice"]["solid_fraction"] == 1.0  # the check can fail: fcc is solid-like
+    return state
+
+
+def test_fluctuation_dissipation_at_rest(small_prepared):
+    """Lubrication + Brownian (pair and one-body) + Yukawa at γ̇ = 0: T = T_rot = kT = 1 ± 0.03."""
+    cfg = base_config(system__n_particles=500, shear__rate=0.0, run__steps=1, run__timestep=1e-4)
+    st = small_prepared.copy()
+    rng = np.random.default_rng(0)
+    st.velocities = rng.normal(size=st.velocities.shape)
+    st.omegas = rng.normal(size=st.omegas.shape) / np.sqrt(0.1)
+    eng = NativeEngine(cfg, threads=2)
+    eng.start(st)
+    temps, rots = [], []
+    for k in range(24000):
+        eng.step(st)
+        if k >= 4000 and k % 50 == 0:
+            v = st.velocities - st.velocities.mean(axis=0)
+            temps.append((v**2).sum() / (3 * st.n - 3))
+            rots.append(0.1 * (st.omegas**2).sum() / (3 * st.n))
+    assert np.mean(temps) == pytest.approx(1.0, abs=0.03)
+    assert np.mean(rots) == pytest.approx(1.0, abs=0.03)
+
+
+def test_without_pair_noise_the_suspension_is_too_cold(small_prepared):
+    """The pair Brownian forces are needed: with them off the lubrication drains kT (the FDT test can fail)."""
+    from densesusp.engines.native.forces import pair as pairmod
+
+    cfg = base_config(system__n_particles=500, shear__rate=0.0, run__steps=1, run__timestep=1e-4)
+    st = small_prepared.copy()
+    eng = NativeEngine(cfg, threads=2)
+    eng.start(st)
+    eng.params[pairmod.P_BROWN] = 0.0
+    orig = eng._update_params
+    eng._update_params = lambda: (orig(), eng.params.__setitem__(pairmod.P_BROWN, 0.0))
+    temps = []
+    for k in range(6000):
+        eng.step(st)
+        if k >= 2000 and k % 50 == 0:
+            temps.append((st.velocities**2).sum() / (3 * st.n - 3))
+    assert np.mean(temps) < 0.9
+
+
+def quick_config(tmp_path, **over):
+    kw = dict(system__n_particles=500, shear__rate=10.0, shear__strain=0.08, run__timestep=2e-5,
+              run__sample_every=10, run__trajectory_every=100, run__checkpoint_every=150)
+    kw.update(over)
+    return base_config(**kw)
+
+
+def test_resume_gives_identical_trajectory(tmp_path, small_prepared, monkeypatch):
+    cfg = quick_config(tmp_path)  # 400 steps
+    full = simulation.run(cfg, tmp_path / "full", small_prepared, progress=False, prepare_log=lambda m: None)
+
+    class Killed(Exception):
+        pass
+
+    original = simulation.RunObserver.on_sample
+
+    def dying(self, state, row):
+        original(self, state, row)
+        if state.step == 330:  # after the checkpoint at 300, before the end
+            raise Killed
+
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
+    with pytest.raises(Killed):
+        simulation.run(cfg, tmp_path / "part", small_prepared, progress=False, prepare_log=lambda m: None)
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
+    assert read_thermo(tmp_path / "part" / "thermo.csv")["step"][-1] == 330
+    resumed = simulation.run(cfg, tmp_path / "part", progress=False, prepare_log=lambda m: None)
+    assert resumed.step == full.step == 400
+    np.testing.assert_array_equal(resumed.positions, full.positions)
+    np.testing.assert_array_equal(resumed.velocities, full.velocities)
+    np.testing.assert_array_equal(resumed.omegas, full.omegas)
+    a = read_thermo(tmp_path / "full" / "thermo.csv")
+    b = read_thermo(tmp_path / "part" / "thermo.csv")
+    np.testing.assert_array_equal(a["step"], b["step"])  # no duplicated or lost samples
+    np.testing.assert_array_equal(a["sigma_xz"], b["sigma_xz"])
+    import gsd.hoomd
+
+    with gsd.hoomd.open(tmp_path / "full" / "trajectory.gsd") as fa, \
+            gsd.hoomd.open(tmp_path / "part" / "trajectory.gsd") as fb:
+        assert [f.configuration.step for f in fa] == [f.configuration.step for f in fb] == [100, 200, 300, 400]
+
+
+def test_run_directory_outputs(tmp_path, small_prepared):
+    cfg = quick_config(tmp_path)
+    final = simulation.run(cfg, tmp_path / "r", small_prepared, progress=False, prepare_log=lambda m: None)
+    out = tmp_path / "r"
+    for name in ("config.toml", "thermo.csv", "trajectory.gsd", "checkpoint.npz", "run.json"):
+        assert (out / name).exists(), name
+    t = read_thermo(out / "thermo.csv")
+    for col in ("step", "time", "strain", "sigma_xz", "viscosity", "pressure", "temperature", "temperature_rot",
+                "sigma_xz_lubrication", "sigma_xz_brownian", "sigma_xz_repulsion", "sigma_xz_stresslet",
+                "sigma_xz_kinetic"):
+        assert col in t, col
+    assert len(t["step"]) == 40
+    np.testing.assert_allclose(t["strain"], t["step"] * 2e-5 * 10.0, rtol=1e-9)
+    split = sum(t[f"sigma_xz_{k}"] for k in ("lubrication", "brownian", "repulsion", "contact", "friction",
+                                             "stresslet", "kinetic"))
+    np.testing.assert_allclose(split, t["sigma_xz"], rtol=1e-9)
+    np.testing.assert_allclose(t["viscosity"], t["sigma_xz"] / 10.0, rtol=1e-12)
+    last = read_state(out / "trajectory.gsd")
+    np.testing.assert_array_equal(last.positions, final.positions)
+    assert last.strain == pytest.approx(0.08)
+    # --from a trajectory continues with the strain counted on
+    cfg2 = quick_config(tmp_path, shear__strain=0.02)
+    cont = simulation.run(cfg2, tmp_path / "c", out / "trajectory.gsd", progress=False, prepare_log=lambda m: None)
+    assert cont.strain == pytest.approx(0.10)
+
+
+def test_blow_up_is_diagnosed_not_nan(small_prepared):
+    cfg = base_config(system__n_particles=500, shear__rate=10.0, run__timestep=1e-3)
+    st = small_prepared.copy()
+    st.velocities[:, 0] = 10.0 * st.positions[:, 2]
+    eng = NativeEngine(cfg, threads=2)
+    eng.start(st)
+    with pytest.raises(SimulationUnstable, match=r"step \d+.*closest pair \(\d+, \d+\) at surface gap .*try run.timestep"):
+        for _ in range(2000):
+            eng.step(st)
