@@ -22,6 +22,7 @@ test-slow: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/densesusp run examples/quick.toml --out demo_out --plot
+	$(VENV)/bin/densesusp analyze demo_out --out demo_out/analysis
 
 bench: $(STAMP)
 	$(PY) bench/bench_native.py
