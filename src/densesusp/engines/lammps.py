@@ -1,0 +1,730 @@
+"""The LAMMPS engine: runs the model of shared/MODEL.md with the COLLOID/BROWNIAN styles of stock LAMMPS.
+
+The run is a LAMMPS input deck generated from the :class:`RunConfig` plus a data file holding the :class:`State`;
+both are kept in the run directory (``<out>/lammps/run.lmp``, ``start.data``), so ``lmp -in run.lmp`` (from that
+folder) repeats the run unchanged. With ``run.ranks = 1`` the deck runs in-process through the ``lammps`` Python
+module, one ``run`` command per checkpoint interval; with ``run.ranks > 1`` it runs as
+``mpiexec -n <ranks> lmp -in run.lmp`` (the mpich wheel's launcher) in a subprocess. Either way the deck writes its
+samples with ``fix ave/time`` (``thermo.lammps``) and its frames and checkpoints with ``dump custom``
+(``frame.<step>.dump``, ``ckpt.<step>.dump``, 17 significant digits); the engine parses them and hands the
+observer the same thermo rows, per-particle stress and states as the native engine.
+
+Model → LAMMPS (shared/LAMMPS.md):
+
+* ``pair_style hybrid/overlay yukawa/colloid κ r_c  lubricate μ flaglog flagfld r_in r_out flagHI 0
+  brownian μ flaglog flagfld r_in r_out T seed flagHI 0`` (7-argument forms, flagVF = 0; plain ``lubricate``,
+  not ``/omp``: defect 3; no velocity-dependent style after lubricate: defect 2), ``newton on``,
+  ``comm_modify vel yes``, ``fix deform 1 xz erate γ̇ remap v flip yes``, ``fix nve/sphere``, mass 1.
+* **Defect 1** (lubricate subtracts ½ γ̇ L_z from ω_y instead of ½ γ̇) is removed by choosing the LAMMPS length
+  unit so that L_z = 1: with ``s = d / L_z`` and mass and time unscaled, positions, diameter, cut-offs and skin are
+  × s, velocities × s, μ × 1/s, the Brownian T × s², Yukawa A × s and κ × 1/s. Forces come back × s, torques × s²,
+  energies, per-particle stress (stress × volume) and kT × s², pressures × 1/s; ω, time and η/η0 are unchanged.
+  (With the mass unscaled the kinetic energy m v² scales as s², exactly as the Brownian T, so the kinetic
+  temperature converts as T = T_LAMMPS / s².) Nothing else in the model depends on the absolute ω, so this makes
+  the translational *and* rotational dynamics those of the model (checked to round-off against the native engine).
+* **Defect 4** (stresslet missing from the global pressure): every stress in the thermo rows is a sum of
+  ``compute stress/atom`` (which has it) or of ``compute pressure NULL pair/hybrid <style>`` (which has it too);
+  the thermo ``pxz`` is never used.
+* The streaming profile of ``fix deform`` is u_x = γ̇ (z − z_lo) with z_lo = 0 in the data file, as our u∞.
+* LAMMPS evaluates the forces of step n+1 with the tilt of step n (``fix deform`` updates the box at the end of a
+  step); the native engine advances the strain before its force call. The one-step lag is physically irrelevant
+  and only visible at round-off; the strain is kept by our own bookkeeping (LAMMPS flips the box at half a tilt).
+* LAMMPS's Brownian noise is its own RNG (RanMars uniform seeded ``seed + rank``): trajectories depend on the rank
+  count and agree with the native engine only statistically.
+
+Per-particle stress of a frame: ``stress`` (N, 3, 3) is the LAMMPS per-atom virial (``stress/atom NULL virial``,
+stresslet included) plus the kinetic −m v'v' from the frame's velocities. LAMMPS stores six components with
+σ_xz = r_x F_z (its index order), so σ_zx is reported equal to σ_xz. ``stress/atom`` cannot be split by sub-style;
+the split comes from ``compute stress/tally`` (repulsion, a pair-tally compute) and the known stresslet, and the
+rest is lubrication — or, when the Brownian forces are on, lubrication + Brownian, reported as
+``stress_xz_lubrication`` with ``stress_xz_brownian`` absent (the global thermo split is exact).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import RunConfig
+from ..state import State
+
+RADIUS = 0.5
+MASS = 1.0
+INERTIA = 0.4 * MASS * RADIUS**2  # 0.1
+FORCE_LAWS = ("lubrication", "brownian", "repulsion", "contact", "friction")
+SUBDIR = "lammps"
+DECK = "run.lmp"
+DATA = "start.data"
+THERMO = "thermo.lammps"
+
+_lammps_module = None
+
+
+class LammpsUnavailable(ImportError):
+    """The optional LAMMPS engine's modules (``lammps``, ``mpich``) are not installed or cannot be loaded."""
+
+
+# ---------------------------------------------------------------------------------------------------- loading
+def _prefixes() -> list[Path]:
+    out = [Path(sys.prefix), Path(sys.base_prefix)]
+    try:
+        from importlib.metadata import PackageNotFoundError, distribution
+
+        try:
+            dist = distribution("mpich")
+            for f in dist.files or ():
+                if f.name.startswith("libmpi.so"):
+                    out.insert(0, Path(dist.locate_file(f)).resolve().parent.parent)
+                    break
+        except PackageNotFoundError:
+            pass
+    except Exception:  # pragma: no cover - metadata oddities
+        pass
+    return out
+
+
+def mpi_library() -> Path | None:
+    """``libmpi.so.12`` of the mpich wheel (``<prefix>/lib``), or None."""
+    for prefix in _prefixes():
+        for name in ("libmpi.so.12", "libmpi.so"):
+            p = prefix / "lib" / name
+            if p.exists():
+                return p
+    return None
+
+
+def executable(name: str) -> str:
+    """``lmp`` or ``mpiexec`` of the environment (the wheels' scripts), else from PATH."""
+    for prefix in _prefixes():
+        p = prefix / "bin" / name
+        if p.exists():
+            return str(p)
+    found = shutil.which(name)
+    if found is None:
+        raise LammpsUnavailable(f"the executable {name!r} was not found: install the optional LAMMPS engine with "
+                                f"pip install 'densesusp[lammps]' (the lammps and mpich wheels)")
+    return found
+
+
+def load_lammps():
+    """The ``lammps`` Python module, after preloading the mpich wheel's ``libmpi.so.12`` (RTLD_GLOBAL)."""
+    global _lammps_module
+    if _lammps_module is not None:
+        return _lammps_module
+    lib = mpi_library()
+    if lib is not None:
+        try:
+            ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
+        except OSError as exc:
+            raise LammpsUnavailable(f"cannot load {lib}: {exc}") from exc
+    try:
+        import lammps  # noqa: F401
+        import lammps.numpy_wrapper  # noqa: F401
+    except ImportError as exc:
+        hint = "" if lib is not None else " (libmpi.so.12 of the mpich wheel was not found either)"
+        raise LammpsUnavailable(f"the LAMMPS engine needs the optional modules lammps and mpich{hint}: "
+                                f"pip install 'densesusp[lammps]' ({exc})") from exc
+    _lammps_module = lammps
+    return lammps
+
+
+def available() -> bool:
+    try:
+        lmp = new_instance()
+        lmp.close()
+        return True
+    except Exception:
+        return False
+
+
+def new_instance(log: str | None = None):
+    lammps = load_lammps()
+    args = ["-nocite", "-screen", "none", "-log", log or "none"]
+    try:
+        return lammps.lammps(cmdargs=args)
+    except OSError as exc:
+        raise LammpsUnavailable(f"liblammps could not be loaded ({exc}); pip install 'densesusp[lammps]'") from exc
+
+
+# ---------------------------------------------------------------------------------------------------- model
+@dataclass
+class Units:
+    """The L_z = 1 length unit (defect 1): LAMMPS length = s × model length, s = 1 / L_z (d = 1)."""
+
+    s: float
+
+    @classmethod
+    def for_box(cls, lz: float) -> "Units":
+        return cls(1.0 / lz)
+
+    # model → LAMMPS factors for: length s, velocity s, force s, torque s², energy s², stress×volume s²,
+    # pressure 1/s, viscosity 1/s, Yukawa A s, κ 1/s, kT s²
+
+
+@dataclass
+class LawSettings:
+    lubrication: bool = True
+    brownian: bool = True
+    repulsion: bool = True
+    drag: bool = True
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+class LammpsEngine:
+    """Runs a :class:`State` under a :class:`RunConfig` with LAMMPS (see the module docstring).
+
+    Keyword arguments (all optional): ``ranks`` (default ``config.run.ranks``), ``settings`` (an object with
+    ``lubrication``, ``brownian``, ``repulsion``, ``drag`` booleans, e.g. the native ``ForceSettings``), ``kT``,
+    ``rate``, ``timestep`` (overrides), ``flaglog`` (1: the full Ball–Melrose resistances; 0: squeeze 1/(4ξ) only,
+    for tests), ``workdir`` (where the deck goes when the observer has no ``out``), ``segment`` (steps per in-process
+    ``run`` command; default the checkpoint interval).
+    """
+
+    name = "lammps"
+
+    def __init__(self, config: RunConfig, ranks: int | None = None, settings=None, kT: float | None = None,
+                 rate: float | None = None, timestep: float | None = None, flaglog: int = 1,
+                 workdir: str | Path | None = None, segment: int | None = None, threads: int | None = None,
+                 lammps_seed: int | None = None):
+        self.config = config
+        m = config.model
+        if m.friction:
+            raise NotImplementedError("the LAMMPS engine runs the frictionless model only (friction: not yet)")
+        self.settings = settings or LawSettings(lubrication=m.lubrication, brownian=m.brownian)
+        self.kT = m.kT if kT is None else kT
+        self.rate = config.shear.rate if rate is None else rate
+        self.dt = config.run.timestep if timestep is None else timestep
+        self.ranks = config.run.ranks if ranks is None else ranks
+        self.flaglog = int(flaglog)
+        self.workdir = Path(workdir) if workdir is not None else None
+        self.segment = segment
+        self.lammps_seed = lammps_seed
+        self.timings: dict = {}
+        self.lmp = None
+
+    # ------------------------------------------------------------------ switches
+    @property
+    def brownian_on(self) -> bool:
+        return bool(self.settings.brownian and self.kT > 0)
+
+    @property
+    def repulsion_on(self) -> bool:
+        return bool(self.settings.repulsion and self.config.model.yukawa_A > 0)
+
+    @property
+    def lubricate_on(self) -> bool:
+        """The ``lubricate`` style is needed for the pair lubrication (flagHI) or the drag (flagfld)."""
+        return bool(self.settings.lubrication or self.settings.drag)
+
+    def seed(self, state: State) -> int:
+        """LAMMPS's RanMars seed (1 … 9e8): the LAMMPS noise stream is its own, only its statistics are the model's."""
+        if self.lammps_seed is not None:
+            return int(self.lammps_seed)
+        return int((state.seed * 7919 + state.step) % 900_000_000) + 1
+
+    # ------------------------------------------------------------------ files
+    def write_data(self, path: Path, state: State, units: Units) -> None:
+        """The state as a LAMMPS data file: triclinic box with xz = shift, atom_style sphere with mass 1."""
+        s = units.s
+        box = state.box
+        n = state.n
+        diam = s
+        density = MASS / (math.pi / 6.0 * diam**3)
+        lines = ["LAMMPS data file written by densesusp (L_z = 1 length unit, s = %r)" % s, "",
+                 f"{n} atoms", "1 atom types", "",
+                 f"0.0 {_fmt(box.lx * s)} xlo xhi", f"0.0 {_fmt(box.ly * s)} ylo yhi",
+                 f"0.0 {_fmt(box.lz * s)} zlo zhi", f"0.0 {_fmt(box.shift * s)} 0.0 xy xz yz", "",
+                 "Atoms # sphere", ""]
+        pos = state.positions * s
+        vel = state.velocities * s
+        w = state.omegas
+        dstr, rstr = _fmt(diam), _fmt(density)
+        lines += [f"{i + 1} 1 {dstr} {rstr} " + " ".join(map(repr, pos[i].tolist())) + " 0 0 0" for i in range(n)]
+        lines += ["", "Velocities", ""]
+        lines += [f"{i + 1} " + " ".join(map(repr, vel[i].tolist() + w[i].tolist())) for i in range(n)]
+        Path(path).write_text("\n".join(lines) + "\n")
+
+    def setup_commands(self, state: State, units: Units, data: str = DATA) -> list[str]:
+        """Everything up to the integration: styles, data, neighbour list, deform, nve/sphere, computes."""
+        m = self.config.model
+        s = units.s
+        mu = m.solvent_viscosity / s
+        r_in = (1.0 + m.lubrication_inner_gap) * s
+        r_out = (1.0 + m.lubrication_outer_gap) * s
+        r_yuk = m.yukawa_cutoff * s
+        flaghi = 1 if self.settings.lubrication else 0
+        flagfld = 1 if self.settings.drag else 0
+        # lubricate forces flagHI = 1 when flaglog = 1: the drag alone needs flaglog 0 (same R0, RT0, RS0 at flagVF 0)
+        flaglog = self.flaglog if flaghi else 0
+        styles, coeffs, names = [], [], []
+        if self.repulsion_on:
+            styles.append(f"yukawa/colloid {_fmt(m.yukawa_kappa / s)} {_fmt(r_yuk)}")
+            coeffs.append(f"pair_coeff * * yukawa/colloid {_fmt(m.yukawa_A * s)} {_fmt(r_yuk)}")
+            names.append("yukawa/colloid")
+        if self.lubricate_on:
+            styles.append(f"lubricate {_fmt(mu)} {flaglog} {flagfld} {_fmt(r_in)} {_fmt(r_out)} {flaghi} 0")
+            coeffs.append("pair_coeff * * lubricate")
+            names.append("lubricate")
+        if self.brownian_on:
+            styles.append(f"brownian {_fmt(mu)} {flaglog} {flagfld} {_fmt(r_in)} {_fmt(r_out)} "
+                          f"{_fmt(self.kT * s * s)} {self.seed(state)} {flaghi} 0")
+            coeffs.append("pair_coeff * * brownian")
+            names.append("brownian")
+        if not styles:
+            styles.append(f"zero {_fmt(r_out)}")
+            coeffs.append("pair_coeff * * zero")
+            names.append("zero")
+        self.substyles = names
+        cmds = [
+            "# densesusp: generated LAMMPS deck (shared/MODEL.md; unit of length s = 1/L_z, see docs/lammps_engine.md)",
+            f"# model -> LAMMPS: length x {s!r}, velocity x s, force x s, torque x s^2, stress*volume x s^2",
+            "units lj", "atom_style sphere", "atom_modify map array", "boundary p p p", "dimension 3",
+            "comm_modify vel yes", "newton on",
+            "pair_style hybrid/overlay " + " ".join(styles),
+            f"read_data {data}",
+            *coeffs,
+            "set type 1 mass 1.0",
+            f"neighbor {_fmt(self.config.run.skin * s)} bin",
+            "neigh_modify every 1 delay 0 check yes",
+            f"reset_timestep {state.step}",
+            f"timestep {_fmt(self.dt)}",
+            f"fix def all deform 1 xz erate {_fmt(self.rate)} remap v flip yes",
+            "fix int all nve/sphere",
+            "compute tdef all temp/deform",
+            "compute sv all stress/atom NULL virial",
+            "compute sk all stress/atom tdef ke",
+            "compute vsum all reduce sum c_sv[*]",
+            "compute ksum all reduce sum c_sk[*]",
+            "compute om all property/atom omegax omegay omegaz",
+            f"variable w2 atom c_om[1]^2+(c_om[2]-{_fmt(0.5 * self.rate)})^2+c_om[3]^2",
+            "compute wsum all reduce sum v_w2",
+        ]
+        self.law_computes = {}
+        if "lubricate" in names and len(names) > 1:
+            cmds.append("compute plub all pressure NULL pair/hybrid lubricate")
+            self.law_computes["lubrication"] = "plub"
+        if "brownian" in names:
+            cmds.append("compute pbro all pressure NULL pair/hybrid brownian")
+            self.law_computes["brownian"] = "pbro"
+        if "yukawa/colloid" in names:
+            cmds.append("compute pyuk all pressure NULL pair/hybrid yukawa/colloid")
+            cmds.append("compute syuk all stress/tally all")
+            self.law_computes["repulsion"] = "pyuk"
+        return cmds
+
+    def output_commands(self, start: int, end: int, sample_every: int, trajectory_every: int,
+                        checkpoint_every: int) -> list[str]:
+        cols = ["c_tdef", "c_wsum", "c_vsum[*]", "c_ksum[*]"] + [f"c_{c}[*]" for c in self.law_computes.values()]
+        self.thermo_layout = ["temp", "wsum"] + [f"v{k}" for k in range(6)] + [f"k{k}" for k in range(6)]
+        for law in self.law_computes:
+            self.thermo_layout += [f"{law}{k}" for k in range(6)]
+        frame_cols = "id x y z vx vy vz omegax omegay omegaz c_sv[1] c_sv[2] c_sv[3] c_sv[4] c_sv[5] c_sv[6]"
+        if "repulsion" in self.law_computes:
+            frame_cols += " c_syuk[1] c_syuk[2] c_syuk[3] c_syuk[4] c_syuk[5] c_syuk[6]"
+
+        def nxt(every):  # the next multiple of ``every`` after this step, and the last step
+            m = f"(floor(step/{every})+1)*{every}"
+            return f"(step<{end})*(({m}<{end})*{m}+({m}>={end})*{end})+(step>={end})*{m}"
+
+        return [
+            f"fix thermo all ave/time {sample_every} 1 {sample_every} {' '.join(cols)} file {THERMO} "
+            f"format ' %.17g'",
+            f'variable fnext equal "{nxt(trajectory_every)}"',
+            f'variable cnext equal "{nxt(checkpoint_every)}"',
+            f"dump frames all custom {trajectory_every} frame.*.dump {frame_cols}",
+            "dump_modify frames every v_fnext sort id format float %.17g",
+            f"dump ckpt all custom {checkpoint_every} ckpt.*.dump id x y z vx vy vz omegax omegay omegaz",
+            "dump_modify ckpt every v_cnext sort id format float %.17g",
+            "thermo_style custom step time c_tdef",
+            f"thermo {max(1000, sample_every)}",
+            "thermo_modify norm no flush yes lost error",
+        ]
+
+    # ------------------------------------------------------------------ one force evaluation (tests)
+    def evaluate(self, state: State, workdir: str | Path | None = None) -> dict:
+        """Forces, torques and per-particle virial stress at ``state`` (no step): LAMMPS ``run 0``.
+
+        Returns model units: ``force`` (N, 3), ``torque`` (N, 3), ``virial`` (N, 3, 3; the per-atom
+        ``stress/atom NULL virial``, i.e. −½ Σ r^ij F^ij plus the stresslet, σ_zx := σ_xz) and ``repulsion``
+        (N, 3, 3, from ``stress/tally``) when the repulsion is on. The shear is kept on by ``run 0 start s stop s+1``
+        (a bare ``run 0`` sets the deformation rate to zero).
+        """
+        tmp = None
+        if workdir is None:
+            tmp = tempfile.TemporaryDirectory(prefix="densesusp-lmp-")
+            workdir = tmp.name
+        workdir = Path(workdir)
+        workdir.mkdir(parents=True, exist_ok=True)
+        units = Units.for_box(state.box.lz)
+        self.write_data(workdir / DATA, state, units)
+        cwd = os.getcwd()
+        lmp = new_instance()
+        try:
+            os.chdir(workdir)
+            for c in self.setup_commands(state, units):
+                lmp.command(c)
+            lmp.command("compute sxz all reduce sum c_sv[5]")
+            extra = " c_syuk[5]" if "repulsion" in self.law_computes else ""
+            lmp.command(f"dump probe all custom 1 probe.dump id c_sv[1]{extra}")
+            lmp.command(f"run 0 start {state.step} stop {state.step + 1} post no")
+            out = self._extract(lmp, state.n, units)
+        finally:
+            os.chdir(cwd)
+            lmp.close()
+            if tmp is not None:
+                tmp.cleanup()
+        return out
+
+    def _extract(self, lmp, n: int, units: Units) -> dict:
+        from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
+
+        s = units.s
+        nlocal = lmp.extract_global("nlocal")
+        ids = np.array(lmp.numpy.extract_atom("id"), dtype=np.int64)[:nlocal]
+        order = np.argsort(ids)
+        f = np.array(lmp.numpy.extract_atom("f"))[:nlocal][order] / s
+        t = np.array(lmp.numpy.extract_atom("torque"))[:nlocal][order] / s**2
+        sv = np.array(lmp.numpy.extract_compute("sv", LMP_STYLE_ATOM, LMP_TYPE_ARRAY))[:nlocal][order] / s**2
+        out = {"force": f, "torque": t, "virial": six_to_tensor(sv)}
+        if "repulsion" in self.law_computes:
+            sy = np.array(lmp.numpy.extract_compute("syuk", LMP_STYLE_ATOM, LMP_TYPE_ARRAY))[:nlocal][order] / s**2
+            out["repulsion"] = six_to_tensor(sy)
+        return out
+
+    # ------------------------------------------------------------------ running
+    def run(self, state: State, n_steps: int, observer) -> State:
+        """Advance ``n_steps`` with LAMMPS, handing samples, frames and checkpoints to ``observer``."""
+        if n_steps <= 0:
+            return state
+        out = getattr(observer, "out", None)
+        tmp = None
+        if out is not None:
+            workdir = Path(out) / SUBDIR
+        elif self.workdir is not None:
+            workdir = self.workdir
+        else:
+            tmp = tempfile.TemporaryDirectory(prefix="densesusp-lmp-")
+            workdir = Path(tmp.name)
+        workdir.mkdir(parents=True, exist_ok=True)
+        for old in glob.glob(str(workdir / "*.dump")) + [str(workdir / THERMO)]:
+            if os.path.exists(old):
+                os.remove(old)
+        se, te, ce = observer.sample_every, observer.trajectory_every, observer.checkpoint_every
+        start, end = state.step, state.step + n_steps
+        units = Units.for_box(state.box.lz)
+        self.write_data(workdir / DATA, state, units)
+        setup = self.setup_commands(state, units)
+        outputs = self.output_commands(start, end, se, te, ce)
+        deck = setup + outputs + [f"run {n_steps}"]
+        (workdir / DECK).write_text("\n".join(deck) + "\n")
+        reader = _OutputReader(self, workdir, state, units, start, se)
+        t0 = _time.perf_counter()
+        try:
+            if self.ranks > 1:
+                self._run_mpi(workdir, reader, observer, end)
+            else:
+                self._run_inprocess(workdir, setup + outputs, reader, observer, start, end, ce)
+        finally:
+            self.timings["wall"] = _time.perf_counter() - t0
+            self.timings["particle_steps"] = state.n * n_steps
+            if tmp is not None:
+                tmp.cleanup()
+        return state
+
+    def _segments(self, start: int, end: int, ce: int) -> list[int]:
+        seg = self.segment
+        stops = []
+        if seg is None:
+            k = (start // ce + 1) * ce
+            while k < end:
+                stops.append(k)
+                k += ce
+        else:
+            k = start + seg
+            while k < end:
+                stops.append(k)
+                k += seg
+        stops.append(end)
+        return stops
+
+    def _run_inprocess(self, workdir, commands, reader, observer, start, end, ce) -> None:
+        lmp = new_instance(str(workdir / "log.lammps"))
+        self.lmp = lmp
+        cwd = os.getcwd()
+        try:
+            os.chdir(workdir)
+            for c in commands:
+                lmp.command(c)
+            prev = start
+            for k, stop in enumerate(self._segments(start, end, ce)):
+                pre = "yes" if k == 0 else "no"
+                lmp.command(f"run {stop - prev} start {start} stop {end} pre {pre} post no")
+                prev = stop
+                reader.emit(observer, upto=stop)
+        finally:
+            os.chdir(cwd)
+            lmp.close()
+            self.lmp = None
+        reader.finish(end)
+
+    def _run_mpi(self, workdir, reader, observer, end) -> None:
+        cmd = [executable("mpiexec"), "-n", str(self.ranks), executable("lmp"), "-in", DECK, "-nocite",
+               "-screen", "none", "-log", "log.lammps"]
+        env = dict(os.environ)
+        lib = mpi_library()
+        if lib is not None:
+            env["LD_LIBRARY_PATH"] = str(lib.parent) + os.pathsep + env.get("LD_LIBRARY_PATH", "")
+        env.setdefault("OMP_NUM_THREADS", "1")
+        proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        try:
+            while proc.poll() is None:
+                _time.sleep(1.0)
+                reader.emit(observer, upto=None, complete_only=True)
+            text = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
+        except BaseException:
+            proc.kill()
+            raise
+        if proc.returncode != 0:
+            log = workdir / "log.lammps"
+            tail = log.read_text()[-3000:] if log.exists() else ""
+            raise RuntimeError(f"{' '.join(cmd)} failed with status {proc.returncode} in {workdir}:\n{text[-3000:]}"
+                               f"\n{tail}")
+        reader.emit(observer, upto=end)
+        reader.finish(end)
+
+
+def six_to_tensor(v6: np.ndarray) -> np.ndarray:
+    """LAMMPS (xx, yy, zz, xy, xz, yz) → (N, 3, 3), symmetric (LAMMPS keeps r_x F_z for xz; zx := xz)."""
+    n = len(v6)
+    t = np.empty((n, 3, 3))
+    t[:, 0, 0], t[:, 1, 1], t[:, 2, 2] = v6[:, 0], v6[:, 1], v6[:, 2]
+    t[:, 0, 1] = t[:, 1, 0] = v6[:, 3]
+    t[:, 0, 2] = t[:, 2, 0] = v6[:, 4]
+    t[:, 1, 2] = t[:, 2, 1] = v6[:, 5]
+    return t
+
+
+def stresslet_tensor(eta0: float, rate: float) -> np.ndarray:
+    s = np.zeros((3, 3))
+    s[0, 2] = s[2, 0] = (20.0 / 3.0) * math.pi * eta0 * RADIUS**3 * 0.5 * rate
+    return s
+
+
+def read_dump(path: Path) -> tuple[int, np.ndarray, list[str]]:
+    """(step, data sorted by id, column names) of a one-snapshot ``dump custom`` file."""
+    with open(path) as fh:
+        lines = fh.readlines()
+    step = int(lines[1])
+    n = int(lines[3])
+    for k, line in enumerate(lines):
+        if line.startswith("ITEM: ATOMS"):
+            cols = line.split()[2:]
+            body = lines[k + 1:k + 1 + n]
+            break
+    else:
+        raise ValueError(f"{path}: no ATOMS section")
+    if len(body) != n:
+        raise ValueError(f"{path}: incomplete ({len(body)} of {n} atoms)")
+    data = np.array([row.split() for row in body], dtype=np.float64)
+    data = data[np.argsort(data[:, 0])]
+    return step, data, cols
+
+
+class _OutputReader:
+    """Turns the deck's output files into observer calls, in step order, converting to model units."""
+
+    def __init__(self, engine: LammpsEngine, workdir: Path, state: State, units: Units, start: int,
+                 sample_every: int):
+        self.e = engine
+        self.dir = workdir
+        self.state = state
+        self.u = units
+        self.start = start
+        self.start_strain = state.box.strain
+        self.start_time = state.time
+        self.thermo_pos = 0
+        self.pending_rows: dict[int, np.ndarray] = {}
+        self.done: set = set()
+        self.last = start
+
+    def _clock(self, step: int) -> None:
+        st = self.state
+        k = step - self.start
+        st.step = step
+        st.time = self.start_time + k * self.e.dt
+        st.box.strain = self.start_strain + k * self.e.rate * self.e.dt
+
+    def _read_thermo(self) -> None:
+        path = self.dir / THERMO
+        if not path.exists():
+            return
+        with open(path) as fh:
+            fh.seek(self.thermo_pos)
+            chunk = fh.read()
+        cut = chunk.rfind("\n") + 1
+        self.thermo_pos += len(chunk[:cut].encode())
+        for line in chunk[:cut].splitlines():
+            if not line.strip() or line.startswith("#"):
+                continue
+            vals = line.split()
+            step = int(vals[0])
+            if step > self.start:
+                self.pending_rows[step] = np.array(vals[1:], dtype=np.float64)
+
+    def _files(self, prefix: str) -> dict[int, Path]:
+        out = {}
+        for p in self.dir.glob(f"{prefix}.*.dump"):
+            try:
+                step = int(p.name.split(".")[1])
+            except ValueError:
+                continue
+            if step > self.start:
+                out[step] = p
+        return out
+
+    def emit(self, observer, upto: int | None, complete_only: bool = False) -> None:
+        self._read_thermo()
+        frames = self._files("frame")
+        ckpts = self._files("ckpt")
+        steps = sorted(set(self.pending_rows) | set(frames) | set(ckpts))
+        if upto is None:
+            # while another process writes: only steps before the newest file are complete
+            newest = max([max(frames, default=0), max(ckpts, default=0), max(self.pending_rows, default=0)])
+            steps = [s for s in steps if s < newest]
+        else:
+            steps = [s for s in steps if s <= upto]
+        for step in steps:
+            if step in self.done:
+                continue
+            self._clock(step)
+            if step in frames:
+                particle = self._frame(frames[step])
+            else:
+                particle = None
+            if step in self.pending_rows:
+                observer.on_sample(self.state, self.row(self.pending_rows.pop(step)))
+            if particle is not None:
+                observer.on_frame(self.state, particle)
+                frames[step].unlink()
+            if step in ckpts:
+                self._load_positions(ckpts[step])
+                observer.on_checkpoint(self.state, {})
+                ckpts[step].unlink()
+            self.done.add(step)
+            self.last = step
+
+    def finish(self, end: int) -> None:
+        path = self.dir / f"ckpt.{end}.dump"
+        if path.exists():
+            self._clock(end)
+            self._load_positions(path)
+            path.unlink()
+        self._clock(end)
+
+    # ------------------------------------------------------------------ conversions
+    def _load_positions(self, path: Path) -> np.ndarray:
+        step, data, cols = read_dump(path)
+        s = self.u.s
+        st = self.state
+        pos = data[:, 1:4] / s
+        vel = data[:, 4:7] / s
+        st.box.wrap(pos, vel, self.e.rate)
+        st.positions[:] = pos
+        st.velocities[:] = vel
+        st.omegas[:] = data[:, 7:10]
+        return data
+
+    def _frame(self, path: Path) -> dict:
+        data = self._load_positions(path)
+        s2 = self.u.s**2
+        st = self.state
+        e = self.e
+        virial = six_to_tensor(data[:, 10:16] / s2)
+        vprime = st.velocities.copy()
+        vprime[:, 0] -= e.rate * st.positions[:, 2]
+        kinetic = -MASS * vprime[:, :, None] * vprime[:, None, :]
+        sl = stresslet_tensor(e.config.model.solvent_viscosity, e.rate) if e.settings.drag else np.zeros((3, 3))
+        out = {"stress": virial + kinetic}
+        rep = np.zeros(st.n)
+        if "repulsion" in e.law_computes:
+            rep = data[:, 16 + 4] / s2
+        rest = virial[:, 0, 2] - rep - sl[0, 2]
+        out["stress_xz_lubrication"] = rest
+        if not e.brownian_on:
+            out["stress_xz_brownian"] = np.zeros(st.n)
+        out["stress_xz_repulsion"] = rep
+        out["stress_xz_contact"] = np.zeros(st.n)
+        out["stress_xz_friction"] = np.zeros(st.n)
+        out["stress_xz_stresslet"] = np.full(st.n, sl[0, 2])
+        out["stress_xz_kinetic"] = kinetic[:, 0, 2]
+        return out
+
+    def row(self, vals: np.ndarray) -> dict:
+        """A thermo row with the native engine's columns from one line of ``thermo.lammps``."""
+        e = self.e
+        st = self.state
+        s = self.u.s
+        lay = {name: k for k, name in enumerate(e.thermo_layout)}
+        n = st.n
+        volume = st.box.volume
+        s2 = s * s
+
+        def six(prefix):
+            return np.array([vals[lay[f"{prefix}{k}"]] for k in range(6)])
+
+        def tensor(v):
+            t = np.empty((3, 3))
+            t[0, 0], t[1, 1], t[2, 2] = v[0], v[1], v[2]
+            t[0, 1] = t[1, 0] = v[3]
+            t[0, 2] = t[2, 0] = v[4]
+            t[1, 2] = t[2, 1] = v[5]
+            return t
+
+        virial_total = tensor(six("v")) / s2  # Σ σ^i (stress × volume), pair virial + stresslet
+        kinetic = tensor(six("k")) / s2
+        eta0 = e.config.model.solvent_viscosity
+        sl = n * stresslet_tensor(eta0, e.rate) if e.settings.drag else np.zeros((3, 3))
+        parts = {name: np.zeros((3, 3)) for name in FORCE_LAWS}
+        lammps_volume = volume * s**3
+        for law in ("brownian", "repulsion"):
+            if law in e.law_computes:
+                # compute pressure: P = −σ (a pressure in LAMMPS units) → σ × V in model units
+                parts[law] = -tensor(six(law)) * lammps_volume / s2
+        parts["lubrication"] = virial_total - sl - parts["brownian"] - parts["repulsion"]
+        parts["stresslet"] = sl
+        parts["kinetic"] = kinetic
+        total = (virial_total + kinetic) / volume
+        dof = max(3 * n - 3, 1)
+        row = {
+            "step": st.step, "time": st.time, "strain": st.box.strain,
+            "sigma_xx": total[0, 0], "sigma_yy": total[1, 1], "sigma_zz": total[2, 2],
+            "sigma_xz": total[0, 2], "sigma_zx": total[2, 0], "sigma_xy": total[0, 1], "sigma_yz": total[1, 2],
+            "pressure": -np.trace(total) / 3.0,
+            "temperature": vals[lay["temp"]] / s2 * (3 * n - 3) / dof,
+            "temperature_rot": INERTIA * vals[lay["wsum"]] / (3 * n),
+        }
+        row["viscosity"] = total[0, 2] / (eta0 * e.rate) if e.rate > 0 else float("nan")
+        row["viscosity_r"] = 1.0 + row["viscosity"]
+        for name, t in parts.items():
+            row[f"sigma_xz_{name}"] = t[0, 2] / volume
+        for name, t in parts.items():
+            row[f"pressure_{name}"] = -np.trace(t) / volume / 3.0
+        if "lubrication" in e.law_computes:
+            lub = -tensor(six("lubrication")) * lammps_volume / s2
+            # compute pressure NULL pair/hybrid lubricate has the stresslet; Σ stress/atom − the others must match it
+            e.lubrication_mismatch = float(abs(lub[0, 2] - parts["lubrication"][0, 2] - sl[0, 2]) / volume)
+        return row

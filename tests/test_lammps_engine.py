@@ -1,0 +1,240 @@
+"""The LAMMPS engine against the native engine (shared/MODEL.md, shared/LAMMPS.md).
+
+Deterministic checks use kT = 0 (LAMMPS's Brownian noise is its own RNG): one force evaluation of each force law on
+the same dense sheared configuration agrees to round-off (forces, torques, per-particle virial stress), and so does
+a short trajectory once the native integrator is given LAMMPS's one-step tilt lag. Statistics (viscosity, pressure,
+temperatures with the Brownian forces on) are compared in the slow tests and in bench/compare_engines.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from densesusp.config import RunConfig
+from densesusp.state import State, fcc_lattice_state
+
+lmp = pytest.importorskip("densesusp.engines.lammps")
+if not lmp.available():  # pragma: no cover
+    pytest.skip("LAMMPS (pip install 'densesusp[lammps]') is not available", allow_module_level=True)
+
+from densesusp.engines.lammps import LammpsEngine, stresslet_tensor  # noqa: E402
+from densesusp.engines.native import ForceSettings, NativeEngine  # noqa: E402
+
+pytestmark = pytest.mark.lammps
+
+UPPER = np.triu_indices(3)  # LAMMPS keeps xx yy zz xy xz yz (r_x F_y, r_x F_z, r_y F_z)
+
+
+def sheared_state(n=500, phi=0.5, seed=3, rate=1.0, affine=0.03, jitter=0.015) -> State:
+    """A dense state at strain 0.2 + ``affine`` without overlaps: jittered fcc (0.2 Lz is a lattice translation of
+    the 5³-cell lattice, so the Lees–Edwards images stay consistent), x += affine z, affine velocities plus noise,
+    random spins."""
+    st = fcc_lattice_state(n, phi, seed)
+    rng = np.random.default_rng(seed)
+    st.positions += rng.normal(scale=jitter, size=st.positions.shape)
+    st.positions[:, 0] += affine * st.positions[:, 2]
+    st.box.strain = 0.2 + affine
+    st.velocities = rng.normal(size=(n, 3))
+    st.velocities[:, 0] += rate * st.positions[:, 2]
+    st.omegas = rng.normal(size=(n, 3))
+    st.box.wrap(st.positions, st.velocities, rate)
+    st.seed = seed
+    return st
+
+
+def config(n=500, phi=0.5, rate=1.0, dt=1e-4, **over) -> RunConfig:
+    return RunConfig().replace(system__n_particles=n, system__volume_fraction=phi, shear__rate=rate,
+                               run__timestep=dt, **over)
+
+
+def rel(a, b) -> float:
+    return float(np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1e-300))
+
+
+class Collector:
+    def __init__(self, sample_every, trajectory_every, checkpoint_every):
+        self.sample_every, self.trajectory_every, self.checkpoint_every = (sample_every, trajectory_every,
+                                                                           checkpoint_every)
+        self.rows, self.frames, self.checkpoints = [], [], []
+
+    def on_sample(self, state, row):
+        self.rows.append(dict(row))
+
+    def on_frame(self, state, particle=None, contacts=None):
+        self.frames.append((state.step, state.strain, state.positions.copy(), particle))
+
+    def on_checkpoint(self, state, forces=None):
+        self.checkpoints.append((state.step, state.strain, state.positions.copy(), state.velocities.copy()))
+
+
+# --------------------------------------------------------------------------------------------- one evaluation
+LAWS = {
+    "yukawa": ForceSettings(lubrication=False, brownian=False, repulsion=True, drag=False),
+    "lubrication": ForceSettings(lubrication=True, brownian=False, repulsion=False, drag=False),
+    "drag": ForceSettings(lubrication=False, brownian=False, repulsion=False, drag=True),
+    "all": ForceSettings(lubrication=True, brownian=False, repulsion=True, drag=True),
+}
+
+
+@pytest.mark.parametrize("law", sorted(LAWS))
+def test_forces_torques_stress_agree_to_roundoff(law):
+    """Per-particle F, τ and σ^i of one evaluation, LAMMPS `run 0` vs NativeEngine.compute_forces, kT = 0.
+
+    The rotational terms (drag toward Ω∞ = γ̇/2, shear torques) agree too: the L_z = 1 unit fixes defect 1."""
+    cfg = config()
+    st = sheared_state()
+    settings = LAWS[law]
+    native = NativeEngine(cfg, settings=settings, kT=0.0)
+    native.compute_forces(st, st.step, want_virial=True, want_particle=True)
+    got = LammpsEngine(cfg, settings=settings, kT=0.0).evaluate(st)
+    assert np.abs(native.force).max() > 1.0
+    assert rel(got["force"], native.force) < 1e-11
+    if law != "yukawa":
+        assert rel(got["torque"], native.torque) < 1e-11
+    else:
+        assert np.abs(got["torque"]).max() == 0.0
+    # native per-particle virial is +½ d⊗F (d = r_j − r_i) per law, LAMMPS stress/atom −½ r^ij⊗F^ij: same sign
+    expected = native.last_particle_virial.sum(axis=1)
+    if settings.drag:
+        expected = expected + stresslet_tensor(cfg.model.solvent_viscosity, cfg.shear.rate)
+    assert rel(got["virial"][:, UPPER[0], UPPER[1]], expected[:, UPPER[0], UPPER[1]]) < 1e-11
+    if settings.repulsion:
+        assert rel(got["repulsion"], native.last_particle_virial[:, 2]) < 1e-11
+
+
+def squeeze_reference(st: State, rate: float, eta0=1.0, h_in=1e-4, r_out=1.5):
+    """Independent numpy reference of lubricate's ``flaglog 0``: squeeze a_sq = 6π η0 a / (4 ξ) only."""
+    a = 0.5
+    n = st.n
+    f = np.zeros((n, 3))
+    vir = np.zeros((n, 3, 3))
+    i, j = np.triu_indices(n, 1)
+    d = st.positions[j] - st.positions[i]
+    dv = st.velocities[j] - st.velocities[i]
+    st.box.minimum_image(d, dv, rate)
+    r = np.linalg.norm(d, axis=1)
+    keep = r < r_out
+    i, j, d, dv, r = i[keep], j[keep], d[keep], dv[keep], r[keep]
+    nvec = d / r[:, None]
+    h = r - 2 * a
+    xi = np.maximum(h / a, h_in / a)
+    a_sq = 6 * math.pi * eta0 * a * 0.25 / xi
+    # Δv − h Γ·n along n (rotations do not enter the normal component)
+    u = dv.copy()
+    u[:, 0] -= h * rate * nvec[:, 2]
+    un = (u * nvec).sum(axis=1)
+    fi = (a_sq * un)[:, None] * nvec
+    np.add.at(f, i, fi)
+    np.add.at(f, j, -fi)
+    t = 0.5 * d[:, :, None] * fi[:, None, :]
+    np.add.at(vir, i, t)
+    np.add.at(vir, j, t)
+    return f, vir
+
+
+def test_squeeze_only_flaglog0_matches_reference():
+    cfg = config()
+    st = sheared_state(n=256, phi=0.45)
+    got = LammpsEngine(cfg, settings=LAWS["lubrication"], kT=0.0, flaglog=0).evaluate(st)
+    f, vir = squeeze_reference(st, cfg.shear.rate)
+    assert rel(got["force"], f) < 1e-11
+    assert np.abs(got["torque"]).max() == 0.0
+    assert rel(got["virial"][:, UPPER[0], UPPER[1]], vir[:, UPPER[0], UPPER[1]]) < 1e-11
+
+
+# --------------------------------------------------------------------------------------------- trajectories
+def lagged_native_run(cfg, st: State, settings, n_steps: int) -> State:
+    """The native kernels stepped as LAMMPS steps: forces of step n+1 with the Lees–Edwards tilt of step n."""
+    from densesusp.engines.native.engine import INERTIA, MASS
+    from densesusp.engines.native.integrate import kick, kick_drift
+
+    st = st.copy()
+    eng = NativeEngine(cfg, settings=settings, kT=0.0)
+    eng.start(st)
+    rate, dt = eng.rate, eng.dt
+    for _ in range(n_steps):
+        box = st.box
+        kick_drift(st.positions, st.velocities, st.omegas, eng.force, eng.torque, eng.disp, dt, 1 / MASS,
+                   1 / INERTIA, box.lx, box.ly, box.lz, box.shift, rate)
+        st.step += 1
+        st.time += dt
+        eng.rebuild(st)
+        eng.compute_forces(st, st.step)  # old tilt: the box is updated after the force call
+        kick(st.velocities, st.omegas, eng.force, eng.torque, dt, 1 / MASS, 1 / INERTIA)
+        box.strain += rate * dt
+    st.box.wrap(st.positions, st.velocities, rate)
+    return st
+
+
+def test_trajectory_matches_lagged_native_to_roundoff(tmp_path):
+    """kT = 0, 60 steps in one LAMMPS `run`: positions, velocities, spins and strain agree with the native
+    velocity Verlet given LAMMPS's one-step tilt lag (without the lag they differ at O(γ̇ Δt) in the forces)."""
+    cfg = config()
+    st0 = sheared_state()
+    settings = LAWS["all"]
+    ref = lagged_native_run(cfg, st0, settings, 60)
+    st = st0.copy()
+    obs = Collector(20, 30, 1000)
+    LammpsEngine(cfg, settings=settings, kT=0.0, workdir=tmp_path).run(st, 60, obs)
+    assert st.step == 60 and math.isclose(st.strain, st0.strain + 60 * 1e-4, rel_tol=1e-12)
+    assert np.abs(st.positions - ref.positions).max() < 1e-9
+    assert rel(st.velocities, ref.velocities) < 1e-8
+    assert rel(st.omegas, ref.omegas) < 1e-8
+    assert [r["step"] for r in obs.rows] == [20, 40, 60]
+    assert [f[0] for f in obs.frames] == [30, 60]
+    assert [c[0] for c in obs.checkpoints] == [60]
+    assert (tmp_path / "run.lmp").exists() and (tmp_path / "start.data").exists()
+
+
+def test_thermo_rows_and_frames_match_native_columns():
+    """Same columns and (kT = 0, 30 steps, lag-size differences only) the same values as the native engine."""
+    cfg = config()
+    st0 = sheared_state()
+    settings = LAWS["all"]
+    runs = {}
+    for name, cls in (("native", NativeEngine), ("lammps", LammpsEngine)):
+        st = st0.copy()
+        obs = Collector(10, 15, 20)
+        cls(cfg, settings=settings, kT=0.0).run(st, 30, obs)
+        runs[name] = (st, obs)
+    (sn, on), (sl, ol) = runs["native"], runs["lammps"]
+    assert set(on.rows[0]) == set(ol.rows[0])
+    assert [r["step"] for r in ol.rows] == [10, 20, 30]
+    assert [f[0] for f in ol.frames] == [f[0] for f in on.frames] == [15, 30]
+    assert [c[0] for c in ol.checkpoints] == [c[0] for c in on.checkpoints] == [20, 30]
+    for rn, rl in zip(on.rows, ol.rows):
+        assert rl["strain"] == pytest.approx(rn["strain"], rel=1e-12)
+        for key in ("viscosity", "pressure", "sigma_xx", "sigma_xz_lubrication", "sigma_xz_stresslet",
+                    "temperature", "temperature_rot", "pressure_kinetic"):
+            assert rl[key] == pytest.approx(rn[key], rel=2e-3, abs=1e-3), key
+        # LAMMPS keeps six components: sigma_zx is reported equal to sigma_xz
+        assert rl["sigma_zx"] == rl["sigma_xz"]
+    pn, pl = on.frames[-1][3], ol.frames[-1][3]
+    assert set(pn) == set(pl)
+    assert pl["stress"].shape == (sl.n, 3, 3)
+    for key in pn:
+        if key == "stress":
+            assert rel(pl[key][:, UPPER[0], UPPER[1]], pn[key][:, UPPER[0], UPPER[1]]) < 5e-2
+        else:
+            assert np.abs(pl[key] - pn[key]).max() <= 5e-2 * max(np.abs(pn[key]).max(), 1e-12), key
+    # Σ σ^i / V = σ, per frame
+    assert pl["stress"][:, 0, 2].sum() / sl.box.volume == pytest.approx(ol.rows[-1]["sigma_xz"], rel=1e-9)
+
+
+def test_box_flip_and_strain_bookkeeping(tmp_path):
+    """Past half a tilt LAMMPS flips the box; the strain is ours and positions come back inside [0, L)."""
+    cfg = config(rate=10.0, dt=2e-5, n=256, phi=0.3)
+    st = sheared_state(n=256, phi=0.3, rate=10.0)
+    st0 = st.copy()
+    obs = Collector(500, 1000, 1000)
+    steps = 3000  # strain 0.6 from 0.23: crosses +0.5 (a flip)
+    LammpsEngine(cfg, kT=1.0).run(st, steps, obs)
+    assert st.strain == pytest.approx(st0.strain + 10.0 * 2e-5 * steps, rel=1e-12)
+    assert np.all(st.positions >= 0) and np.all(st.positions < st.box.lengths)
+    vprime = st.velocities[:, 0] - 10.0 * st.positions[:, 2]
+    assert np.abs(vprime).max() < 20.0  # velocities follow the images (no stray ±γ̇ L_z jump)
+    assert [r["step"] for r in obs.rows] == list(range(500, steps + 1, 500))
+    assert all(np.isfinite(r["viscosity"]) for r in obs.rows)
