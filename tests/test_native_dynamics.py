@@ -115,6 +115,8 @@ def test_run_directory_outputs(tmp_path, small_prepared):
                 "sigma_xz_kinetic"):
         assert col in t, col
     assert len(t["step"]) == 40
+    # a start at rest gets the affine flow (as LAMMPS's velocity ramp): no 1000-kT peculiar velocities
+    assert t["temperature"][0] < 5.0
     np.testing.assert_allclose(t["strain"], t["step"] * 2e-5 * 10.0, rtol=1e-9)
     split = sum(t[f"sigma_xz_{k}"] for k in ("lubrication", "brownian", "repulsion", "contact", "friction",
                                              "stresslet", "kinetic"))

@@ -155,6 +155,7 @@ def run(config: RunConfig, out_dir: str | Path, from_state: str | Path | State |
         else:
             state = load_start(from_state)
         state.seed = config.system.seed
+        state.impose_shear_rate(config.shear.rate)  # a start at rest gets the affine flow, as LAMMPS's ramp
         if state.n != config.system.n_particles:
             prepare_log(f"note: the start state has {state.n} particles; system.n_particles "
                         f"= {config.system.n_particles} is ignored")

@@ -30,6 +30,7 @@ class State:
     seed: int = 1
     contact_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     contact_springs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    shear_rate: float = 0.0  # the rate the velocities were advanced under (0 for a state prepared at rest)
 
     def __post_init__(self):
         n = len(self.positions)
@@ -53,10 +54,20 @@ class State:
     def volume_fraction(self) -> float:
         return self.n * np.pi / 6.0 / self.box.volume
 
+    def impose_shear_rate(self, rate: float) -> None:
+        """Switch the state to shear rate ``rate`` by adding the change of the affine flow, u∞ = γ̇ z x̂ and
+        Ω∞ = (γ̇/2) ŷ, to v and ω (as LAMMPS ``velocity ramp`` does): a state prepared at rest starts sheared."""
+        change = rate - self.shear_rate
+        if change:
+            self.velocities[:, 0] += change * self.positions[:, 2]
+            self.omegas[:, 1] += 0.5 * change
+        self.shear_rate = rate
+
     def copy(self) -> "State":
         return State(self.positions.copy(), self.velocities.copy(), self.omegas.copy(),
                      LeesEdwardsBox(self.box.lx, self.box.ly, self.box.lz, self.box.strain),
-                     self.step, self.time, self.seed, self.contact_pairs.copy(), self.contact_springs.copy())
+                     self.step, self.time, self.seed, self.contact_pairs.copy(), self.contact_springs.copy(),
+                     self.shear_rate)
 
     def check_finite(self) -> None:
         for name in ("positions", "velocities", "omegas"):
@@ -75,6 +86,7 @@ class State:
             box=np.array([self.box.lx, self.box.ly, self.box.lz]), strain=np.float64(self.box.strain),
             step=np.int64(self.step), time=np.float64(self.time), seed=np.int64(self.seed),
             contact_pairs=self.contact_pairs, contact_springs=self.contact_springs,
+            shear_rate=np.float64(self.shear_rate),
         )
         for key, value in (extra or {}).items():
             payload[f"extra_{key}"] = np.asarray(value)
@@ -93,7 +105,7 @@ class State:
             return cls(data["positions"], data["velocities"], data["omegas"],
                        LeesEdwardsBox(float(lx), float(ly), float(lz), float(data["strain"])),
                        int(data["step"]), float(data["time"]), int(data["seed"]),
-                       data["contact_pairs"], data["contact_springs"])
+                       data["contact_pairs"], data["contact_springs"], float(data["shear_rate"]) if "shear_rate" in data.files else 0.0)
 
     @staticmethod
     def load_extra(path: str | Path) -> dict:

@@ -33,7 +33,7 @@ def make_frame(state: State, rate: float, particle: dict | None = None, contacts
     log = {
         f"{PREFIX}/strain": np.array([state.box.strain]),
         f"{PREFIX}/time": np.array([state.time]),
-        f"{PREFIX}/shear_rate": np.array([rate]),
+        f"{PREFIX}/shear_rate": np.array([state.shear_rate if rate is None else rate]),
         f"{PREFIX}/seed": np.array([state.seed], dtype=np.int64),
         f"particles/{PREFIX}/position": state.positions,
         f"particles/{PREFIX}/velocity": state.velocities,
@@ -99,7 +99,9 @@ def state_from_frame(frame) -> State:
     omg = np.array(log.get(f"particles/{PREFIX}/omega", np.zeros((n, 3))), dtype=np.float64)
     time = float(log[f"{PREFIX}/time"][0]) if f"{PREFIX}/time" in log else 0.0
     seed = int(log[f"{PREFIX}/seed"][0]) if f"{PREFIX}/seed" in log else 1
-    return State(pos, vel.reshape(n, 3), omg.reshape(n, 3), box, int(frame.configuration.step), time, seed)
+    rate = float(log[f"{PREFIX}/shear_rate"][0]) if f"{PREFIX}/shear_rate" in log else 0.0
+    return State(pos, vel.reshape(n, 3), omg.reshape(n, 3), box, int(frame.configuration.step), time, seed,
+                 shear_rate=rate)
 
 
 def read_state(path: str | Path, frame: int = -1) -> State:

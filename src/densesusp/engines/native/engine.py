@@ -186,6 +186,7 @@ class NativeEngine:
         self._allocate(state.n)
         self.verlet.invalidate()
         self.disp[:] = 0.0
+        state.shear_rate = self.rate
         if forces is not None and "force" in forces and forces["force"].shape == (state.n, 3):
             self.force[:] = forces["force"]
             self.torque[:] = forces["torque"]
