@@ -238,3 +238,63 @@ def test_box_flip_and_strain_bookkeeping(tmp_path):
     assert np.abs(vprime).max() < 20.0  # velocities follow the images (no stray ±γ̇ L_z jump)
     assert [r["step"] for r in obs.rows] == list(range(500, steps + 1, 500))
     assert all(np.isfinite(r["viscosity"]) for r in obs.rows)
+
+
+def test_two_ranks_deterministic_equals_one_rank(tmp_path):
+    """kT = 0: `mpiexec -n 2 lmp -in run.lmp` through the engine gives the in-process 1-rank trajectory."""
+    cfg = config()
+    out = {}
+    for ranks in (1, 2):
+        st = sheared_state()
+        obs = Collector(10, 50, 50)
+        LammpsEngine(cfg, ranks=ranks, kT=0.0, workdir=tmp_path / f"r{ranks}").run(st, 50, obs)
+        out[ranks] = (st, obs)
+    (s1, o1), (s2, o2) = out[1], out[2]
+    assert [r["step"] for r in o2.rows] == [r["step"] for r in o1.rows]
+    assert np.abs(s1.positions - s2.positions).max() < 1e-10
+    assert rel(s2.velocities, s1.velocities) < 1e-9
+    for r1, r2 in zip(o1.rows, o2.rows):
+        assert r2["viscosity"] == pytest.approx(r1["viscosity"], rel=1e-9)
+    assert "Loop time" in (tmp_path / "r2" / "log.lammps").read_text()
+
+
+def _block(x, blocks=8):
+    x = np.asarray(x)
+    m = len(x) // blocks
+    b = x[: m * blocks].reshape(blocks, m).mean(axis=1)
+    return b.mean(), b.std(ddof=1) / math.sqrt(blocks)
+
+
+def _sheared_series(engine, st, steps, window_start):
+    obs = Collector(10, 10**9, 10**9)
+    engine.run(st, steps, obs)
+    rows = [r for r in obs.rows if r["step"] > window_start]
+    return {k: np.array([r[k] for r in rows]) for k in ("viscosity", "pressure", "temperature", "temperature_rot")}
+
+
+@pytest.mark.slow
+def test_statistics_two_ranks_match_one_rank(tmp_path):
+    """Brownian on: 2 ranks (noise seeded seed + rank) and 1 rank give the same mean η, p, T within errors."""
+    cfg = config(n=500, phi=0.45, rate=1.0, dt=1e-4)
+    series = {}
+    for ranks in (1, 2):
+        st = sheared_state(n=500, phi=0.45)
+        series[ranks] = _sheared_series(LammpsEngine(cfg, ranks=ranks, workdir=tmp_path / f"r{ranks}"), st,
+                                        8000, 2000)
+    for q in ("viscosity", "pressure", "temperature", "temperature_rot"):
+        (m1, e1), (m2, e2) = _block(series[1][q]), _block(series[2][q])
+        assert abs(m1 - m2) < 4.0 * math.hypot(e1, e2) + 1e-3 * abs(m1), (q, m1, e1, m2, e2)
+
+
+@pytest.mark.slow
+def test_statistics_match_native():
+    """Brownian on, same start and strain window: mean η, p, T and T_rot of both engines within 4 combined
+    standard errors (block averages). Larger sizes and both φ, γ̇: bench/compare_engines.py --stats."""
+    cfg = config(n=500, phi=0.45, rate=1.0, dt=1e-4)
+    series = {}
+    for name, cls in (("native", NativeEngine), ("lammps", LammpsEngine)):
+        st = sheared_state(n=500, phi=0.45)
+        series[name] = _sheared_series(cls(cfg), st, 8000, 2000)
+    for q in ("viscosity", "pressure", "temperature", "temperature_rot"):
+        (m1, e1), (m2, e2) = _block(series["native"][q]), _block(series["lammps"][q])
+        assert abs(m1 - m2) < 4.0 * math.hypot(e1, e2) + 1e-3 * abs(m1), (q, m1, e1, m2, e2)
