@@ -180,9 +180,9 @@ def test_trajectory_matches_lagged_native_to_roundoff(tmp_path):
     obs = Collector(20, 30, 1000)
     LammpsEngine(cfg, settings=settings, kT=0.0, workdir=tmp_path).run(st, 60, obs)
     assert st.step == 60 and math.isclose(st.strain, st0.strain + 60 * 1e-4, rel_tol=1e-12)
-    assert np.abs(st.positions - ref.positions).max() < 1e-9
-    assert rel(st.velocities, ref.velocities) < 1e-8
-    assert rel(st.omegas, ref.omegas) < 1e-8
+    assert np.abs(st.positions - ref.positions).max() < 1e-12  # measured 1e-14
+    assert rel(st.velocities, ref.velocities) < 1e-11
+    assert rel(st.omegas, ref.omegas) < 1e-11
     assert [r["step"] for r in obs.rows] == [20, 40, 60]
     assert [f[0] for f in obs.frames] == [30, 60]
     assert [c[0] for c in obs.checkpoints] == [60]
