@@ -195,8 +195,9 @@ def statistics(args) -> list[dict]:
                             for q in ("viscosity", "pressure", "temperature", "temperature_rot",
                                       "sigma_xz_lubrication", "sigma_xz_brownian", "sigma_xz_repulsion")}
                 rec[key]["wall_s"] = wall
-                print(f"phi={phi} rate={rate} {key}: " + ", ".join(
-                    f"{q}={m:.4g}±{e:.2g}" for q, (m, e) in rec[key].items() if q != "wall_s"), file=sys.stderr)
+                print(f"phi={phi} rate={rate} {key}: wall {wall:.0f} s, " + ", ".join(
+                    f"{q}={v[0]:.4g}±{v[1]:.2g}" for q, v in rec[key].items() if q != "wall_s"), file=sys.stderr,
+                    flush=True)
             for other in [k for k in ("lammps", "lammps_2r") if k in rec]:
                 rec[f"z_{other}"] = {q: (rec[other][q][0] - rec["native"][q][0])
                                      / math.hypot(rec[other][q][1], rec["native"][q][1])
