@@ -29,14 +29,15 @@ UPPER = np.triu_indices(3)  # LAMMPS keeps xx yy zz xy xz yz (r_x F_y, r_x F_z, 
 
 
 def sheared_state(n=500, phi=0.5, seed=3, rate=1.0, affine=0.03, jitter=0.015) -> State:
-    """A dense state at strain 0.2 + ``affine`` without overlaps: jittered fcc (0.2 Lz is a lattice translation of
-    the 5³-cell lattice, so the Lees–Edwards images stay consistent), x += affine z, affine velocities plus noise,
+    """A dense state at strain 1/cells + ``affine`` without overlaps: jittered fcc (a shift of one cell, Lz/cells, is
+    a lattice translation, so the Lees–Edwards images stay consistent), x += affine z, affine velocities plus noise,
     random spins."""
     st = fcc_lattice_state(n, phi, seed)
     rng = np.random.default_rng(seed)
     st.positions += rng.normal(scale=jitter, size=st.positions.shape)
     st.positions[:, 0] += affine * st.positions[:, 2]
-    st.box.strain = 0.2 + affine
+    cells = int(np.ceil((n / 4.0) ** (1.0 / 3.0) - 1e-9))
+    st.box.strain = 1.0 / cells + affine
     st.velocities = rng.normal(size=(n, 3))
     st.velocities[:, 0] += rate * st.positions[:, 2]
     st.omegas = rng.normal(size=(n, 3))
@@ -298,3 +299,29 @@ def test_statistics_match_native():
     for q in ("viscosity", "pressure", "temperature", "temperature_rot"):
         (m1, e1), (m2, e2) = _block(series["native"][q]), _block(series["lammps"][q])
         assert abs(m1 - m2) < 4.0 * math.hypot(e1, e2) + 1e-3 * abs(m1), (q, m1, e1, m2, e2)
+
+
+def test_run_directory_through_simulation(tmp_path):
+    """simulation.run with run.engine = "lammps": thermo.csv, trajectory.gsd (with per-particle stress) and a
+    checkpoint the run can be read back from; the deck stays in <run dir>/lammps/."""
+    from densesusp.io.gsd import read_state
+    from densesusp.io.thermo import read_thermo
+    from densesusp.simulation import run
+
+    cfg = config(n=256, phi=0.45, run__engine="lammps", run__steps=200, run__sample_every=20,
+                 run__trajectory_every=100, run__checkpoint_every=100, run__progress=False)
+    st = sheared_state(n=256, phi=0.45)
+    final = run(cfg, tmp_path, from_state=st, prepare_log=lambda *a: None)
+    assert final.step == 200
+    thermo = read_thermo(tmp_path / "thermo.csv")
+    assert list(thermo["step"]) == list(range(20, 201, 20))
+    assert np.all(np.isfinite(thermo["viscosity"]))
+    back = read_state(tmp_path / "trajectory.gsd")
+    assert back.step == 200 and np.allclose(back.positions, final.positions)
+    import gsd.hoomd
+
+    with gsd.hoomd.open(tmp_path / "trajectory.gsd") as f:
+        assert len(f) == 2
+        assert f[-1].log["particles/densesusp/stress"].shape == (256, 9)
+    assert State.load(tmp_path / "checkpoint.npz").step == 200
+    assert (tmp_path / "lammps" / "run.lmp").exists()
