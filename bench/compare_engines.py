@@ -73,8 +73,11 @@ def prepared_state(cfg: RunConfig, cache: Path | None) -> State:
 def affine_start(state: State, rate: float) -> State:
     """Start the shear from the affine profile, spins at Ω∞ (both engines get the same copy)."""
     st = state.copy()
-    st.velocities[:, 0] += rate * st.positions[:, 2]
-    st.omegas[:, 1] += 0.5 * rate
+    if hasattr(st, "impose_shear_rate"):
+        st.impose_shear_rate(rate)
+    else:
+        st.velocities[:, 0] += rate * st.positions[:, 2]
+        st.omegas[:, 1] += 0.5 * rate
     return st
 
 

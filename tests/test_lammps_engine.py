@@ -43,6 +43,8 @@ def sheared_state(n=500, phi=0.5, seed=3, rate=1.0, affine=0.03, jitter=0.015) -
     st.omegas = rng.normal(size=(n, 3))
     st.box.wrap(st.positions, st.velocities, rate)
     st.seed = seed
+    if hasattr(st, "shear_rate"):
+        st.shear_rate = rate  # the velocities already carry the affine flow
     return st
 
 

@@ -408,6 +408,8 @@ class LammpsEngine:
     # ------------------------------------------------------------------ running
     def run(self, state: State, n_steps: int, observer) -> State:
         """Advance ``n_steps`` with LAMMPS, handing samples, frames and checkpoints to ``observer``."""
+        if hasattr(state, "shear_rate"):
+            state.shear_rate = self.rate  # as the native engine: the rate the velocities are advanced under
         if n_steps <= 0:
             return state
         out = getattr(observer, "out", None)
