@@ -19,6 +19,9 @@ examples:
   densesusp run examples/quick.toml --out runs/r1 --from runs/quick/trajectory.gsd --set shear.rate=1.0
   densesusp prepare examples/quick.toml --out runs/prep     # lattice -> melt -> quench -> amorphous check
   densesusp plot runs/quick                                  # viscosity against strain (PNG)
+  densesusp analyze runs/quick --out runs/quick/analysis     # every observable of the paper
+  densesusp report runs/quick                                # figures + report.html
+  densesusp sweep examples/sweep.toml --out runs/sweep       # rates x phi x friction, resumable
 
 units: d = m = kT = 1, eta0 = 1 (time unit tau = sqrt(m d^2/kT)); flow x, gradient z; Pe = (3/4) pi rate.
 outputs: config.toml (resolved), thermo.csv (pandas.read_csv), trajectory.gsd (OVITO, freud), checkpoint.npz.
@@ -79,6 +82,26 @@ def cmd_prepare(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from .sweep import run_sweep
+
+    cfg = _load(args)
+    rows = run_sweep(cfg, args.out, args.parallel, log=lambda m: print(m, file=sys.stderr), progress=not args.quiet)
+    print(f"{'point':42s} {'Pe':>8s} {'eta':>9s} {'+-std':>7s} {'ordered':>8s} {'strain':>7s} steady")
+    for r in rows:
+        print(f"{r['point']:42s} {r['peclet']:8.3g} {r['viscosity_mean']:9.3f} {r['viscosity_std']:7.2f} "
+              f"{r['ordered_fraction']:8.3f} {r['strain_reached']:7.3g} {r['steady']}")
+    print(f"summary: {Path(args.out) / 'summary.csv'}", file=sys.stderr)
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import write_report
+
+    print(write_report(args.directory))
+    return 0
+
+
 def cmd_plot(args) -> int:
     from .plots.rheology import plot_viscosity_vs_strain
 
@@ -116,6 +139,19 @@ def build_parser() -> argparse.ArgumentParser:
     common(p, config_required=False)
     p.add_argument("--out", required=True, type=Path)
     p.set_defaults(func=cmd_prepare)
+
+    p = sub.add_parser("sweep", help="a grid of shear rates x volume fractions x friction from one prepared state",
+                       description="Run every point of the [sweep] section (rates, volume_fractions, friction, "
+                                   "strains, timesteps) as a resumable run directory under OUT/points/, then write "
+                                   "OUT/summary.csv. Run it again to pick up an interrupted sweep.")
+    common(p, config_required=False)
+    p.add_argument("--out", required=True, type=Path, help="sweep directory")
+    p.add_argument("--parallel", type=int, help="points at once (default sweep.parallel; 0: one per core)")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("report", help="the paper's figures and a self-contained report.html for a run or sweep")
+    p.add_argument("directory", type=Path, help="a run directory or a sweep directory")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("plot", help="viscosity against strain of a run directory (PNG)")
     p.add_argument("run_dir", type=Path)

@@ -115,7 +115,7 @@ class PrepareConfig:
 
 
 ENGINES = ("native", "lammps")
-INTEGRATORS = ("verlet",)
+INTEGRATORS = ("verlet", "implicit")
 
 
 @dataclass
@@ -131,6 +131,15 @@ class RunSettings:
     ranks: int = 1
     skin: float = 0.2
     progress: bool = True
+    # integrator = "implicit" (engines/native/implicit.py, docs/implicit.md); timestep is its first Δt
+    cg_tolerance: float = 1e-6  # CG stops at |residual| <= cg_tolerance |rhs|
+    cg_max_iterations: int = 500
+    adaptive: bool = True  # adapt Δt in [dt_min, dt_max]; false: fixed Δt = timestep
+    dt_min: float = 1e-6
+    dt_max: float = 1e-3
+    adapt_fraction: float = 0.1  # largest drift per step, as a fraction of the gap (and of d)
+    adapt_gap_floor: float = 0.0  # gaps below this count as this in the Δt criterion; 0: 1/yukawa_kappa
+    implicit_exact_kT: bool = False  # add R w to the noise: exact kT at any Δt (see docs/implicit.md)
 
     def validate(self) -> None:
         _check("run.engine", self.engine, self.engine in ENGINES, f"one of {ENGINES}")
@@ -145,6 +154,63 @@ class RunSettings:
                "an integer >= 0 (0: all cores)")
         _check("run.ranks", self.ranks, isinstance(self.ranks, int) and self.ranks >= 1, "an integer >= 1")
         _check("run.skin", self.skin, 0 < self.skin <= 1.0, "0 < skin <= 1 d")
+        _check("run.cg_tolerance", self.cg_tolerance, 0 < self.cg_tolerance < 1, "0 < cg_tolerance < 1")
+        _check("run.cg_max_iterations", self.cg_max_iterations,
+               isinstance(self.cg_max_iterations, int) and self.cg_max_iterations >= 1, "an integer >= 1")
+        _check("run.dt_min", self.dt_min, 0 < self.dt_min <= self.dt_max, "0 < dt_min <= dt_max")
+        _check("run.dt_max", self.dt_max, self.dt_max <= 1e-2, "dt_min <= dt_max <= 1e-2")
+        _check("run.adapt_fraction", self.adapt_fraction, 0 < self.adapt_fraction <= 0.5, "0 < adapt_fraction <= 0.5")
+        _check("run.adapt_gap_floor", self.adapt_gap_floor, 0 <= self.adapt_gap_floor <= 0.5,
+               "0 <= adapt_gap_floor <= 0.5 d (0: 1/model.yukawa_kappa)")
+        if self.integrator == "implicit" and self.adaptive:
+            _check("run.timestep", self.timestep, self.dt_min <= self.timestep <= self.dt_max,
+                   f"dt_min <= timestep <= dt_max ({self.dt_min:g} .. {self.dt_max:g}) with the adaptive implicit step")
+        if self.integrator == "implicit" and self.engine != "native":
+            raise ConfigError(f"run.integrator = 'implicit' is not allowed with run.engine = {self.engine!r}: "
+                              "the implicit step exists in the native engine only")
+
+
+PAPER_RATES = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0]
+
+
+@dataclass
+class SweepConfig:
+    """A grid of shear runs from one prepared state per volume fraction (``densesusp sweep``).
+
+    Each frictionless point is sheared from the prepared state; each frictional point continues the frictionless
+    point of the same rate and φ with friction switched on (the paper's protocol) for ``friction_strain``.
+    Timesteps (``timesteps`` empty): Δt = min(1e-4, 2e-4/γ̇) frictionless and min(2e-5, …) with friction, the
+    explicit stability limits measured with LAMMPS and the native engine (docs/performance.md).
+    """
+
+    rates: list[float] = field(default_factory=lambda: list(PAPER_RATES))
+    volume_fractions: list[float] = field(default_factory=list)  # empty: [system.volume_fraction]
+    friction: list[bool] = field(default_factory=lambda: [False])
+    strains: list[float] = field(default_factory=list)  # per rate; empty: shear.strain for every rate
+    timesteps: list[float] = field(default_factory=list)  # per rate; empty: the rule above
+    friction_strain: float = 2.0
+    parallel: int = 0  # points at once (0: one per core, each on one thread)
+
+    def validate(self) -> None:
+        _check("sweep.rates", self.rates, len(self.rates) > 0 and all(r > 0 for r in self.rates),
+               "a non-empty list of positive shear rates")
+        _check("sweep.volume_fractions", self.volume_fractions, all(0 < p < 0.64 for p in self.volume_fractions),
+               "volume fractions in (0, 0.64)")
+        _check("sweep.friction", self.friction, len(self.friction) > 0, "a non-empty list of true/false")
+        for name in ("strains", "timesteps"):
+            v = getattr(self, name)
+            _check(f"sweep.{name}", v, len(v) in (0, len(self.rates)) and all(x > 0 for x in v),
+                   f"empty or one positive value per rate ({len(self.rates)})")
+        _check("sweep.friction_strain", self.friction_strain, self.friction_strain > 0, "> 0")
+        _check("sweep.parallel", self.parallel, isinstance(self.parallel, int) and self.parallel >= 0,
+               "an integer >= 0 (0: one point per core)")
+
+    def timestep(self, index: int, friction: bool) -> float:
+        if self.timesteps:
+            return self.timesteps[index]
+        rate = self.rates[index]
+        dt = min(1e-4, 2e-4 / rate)
+        return min(dt, 2e-5) if friction else dt
 
 
 @dataclass
@@ -154,6 +220,7 @@ class RunConfig:
     shear: ShearConfig = field(default_factory=ShearConfig)
     prepare: PrepareConfig = field(default_factory=PrepareConfig)
     run: RunSettings = field(default_factory=RunSettings)
+    sweep: SweepConfig = field(default_factory=SweepConfig)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -174,7 +241,7 @@ class RunConfig:
         return 1e4 * self.shear.rate * math.sqrt(self.model.kT if self.model.kT > 0 else 1.0)
 
     def validate(self) -> "RunConfig":
-        for section in (self.system, self.model, self.shear, self.prepare, self.run):
+        for section in (self.system, self.model, self.shear, self.prepare, self.run, self.sweep):
             section.validate()
         box = self.box_length
         minimum = 2.0 * (INTERACTION_RANGE + self.run.skin)
@@ -183,6 +250,9 @@ class RunConfig:
                f"interaction range plus skin ({minimum:.3g} d): use more particles")
         if self.shear.rate == 0 and self.run.steps == 0:
             raise ConfigError("run.steps = 0 is not allowed when shear.rate = 0: an equilibrium run needs run.steps")
+        if self.model.friction and self.run.integrator == "implicit":
+            raise ConfigError("run.integrator = 'implicit' is not allowed with model.friction = true: the implicit "
+                              "step does not yet integrate the contact history; use 'verlet'")
         if self.model.friction and self.shear.rate == 0 and self.model.contact_stiffness == 0:
             raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "
                               "the paper's k = 1e4 * rate vanishes; give the stiffness explicitly")
@@ -250,6 +320,13 @@ class RunConfig:
 
 def _coerce(name: str, value: Any, f: dataclasses.Field) -> Any:
     kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+    if kind.startswith("list["):
+        inner = kind[5:-1]
+        if not isinstance(value, list):
+            raise ConfigError(f"{name} = {value!r} is not allowed: a list of {inner} values")
+        dummy = dataclasses.field()
+        dummy.type = inner
+        return [_coerce(f"{name}[{k}]", v, dummy) for k, v in enumerate(value)]
     if kind == "bool":
         if not isinstance(value, bool):
             raise ConfigError(f"{name} = {value!r} is not allowed: true or false")
@@ -278,4 +355,6 @@ def _toml_value(value: Any) -> str:
         return f'"{value}"'
     if isinstance(value, float):
         return repr(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     return str(value)

@@ -1,0 +1,248 @@
+"""The paper's figures, each a function that takes data and writes one PNG (matplotlib, Agg backend).
+
+Run-level figures read a run directory (thermo.csv, trajectory.gsd frames); sweep-level figures read the sweep
+summary rows. Every function returns the path it wrote, or None when the data do not support the figure.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.bond_order import LayerBondOrder
+from ..analysis.density import DensityProfile
+from ..analysis.local_density import LocalVolumeFraction
+from ..analysis.pair_correlation import InLayerRDF
+from ..analysis.steinhardt import REFERENCE as STEINHARDT_REFERENCE
+from ..analysis.steinhardt import SteinhardtOrder
+from ..analysis.stress import StressLocalisation
+from ..io.thermo import read_thermo
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
+def density_profiles(frames, out: Path) -> Path:
+    """ρ(z) at several strains (shear-induced layering: peaks ≈ 0.9 d apart)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+    for k, f in enumerate(frames):
+        d = DensityProfile(bin_width=0.1).compute(f)
+        ax.plot(d.z, d.rho + 0.0 * k, label=f"γ = {f.strain:.2f}", lw=1.2)
+    ax.set_xlabel("z / d (gradient)")
+    ax.set_ylabel("ρ(z)  (particles per slice volume)")
+    ax.set_title("density profile along the gradient")
+    ax.legend(frameon=False, fontsize=8)
+    return _save(fig, out)
+
+
+def inlayer_gr(frame, out: Path) -> Path:
+    """g(r_xy) within layers at several heights z (slice width 2 d)."""
+    plt = _plt()
+    g = InLayerRDF(r_max=min(5.0, 0.49 * min(frame.box.lx, frame.box.ly))).compute(frame)
+    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+    picks = np.linspace(0, len(g.z) - 1, min(4, len(g.z))).astype(int)
+    for k, idx in enumerate(picks):
+        ax.plot(g.r, np.asarray(g.gr[idx]) + 2.0 * k, label=f"z = {g.z[idx]:.1f} (offset {2 * k})")
+    ax.plot(g.r, np.asarray(g.gr_all) - 2.0, color="k", lw=1, label="all slices (offset −2)")
+    ax.set_xlabel("r_xy / d")
+    ax.set_ylabel("g(r_xy, z)")
+    ax.set_title(f"in-layer pair correlation, γ = {frame.strain:.2f}")
+    ax.legend(frameon=False, fontsize=7)
+    return _save(fig, out)
+
+
+def psi6_vs_strain(frames, out: Path) -> Path:
+    """ψ6(z) against strain as a map (ordered layers appear as bright bands)."""
+    plt = _plt()
+    rows, strains, z = [], [], None
+    for f in frames:
+        o = LayerBondOrder().compute(f)
+        rows.append(np.asarray(o.psi6_z))
+        strains.append(f.strain)
+        z = np.asarray(o.z)
+    width = min(len(r) for r in rows)
+    data = np.array([r[:width] for r in rows])
+    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+    extent = [z[0], z[width - 1], strains[0], strains[-1] if len(strains) > 1 else strains[0] + 1]
+    im = ax.imshow(data, aspect="auto", origin="lower", extent=extent, vmin=0, vmax=1, cmap="viridis")
+    fig.colorbar(im, ax=ax, label="ψ6(z)")
+    ax.set_xlabel("z / d")
+    ax.set_ylabel("strain γ")
+    ax.set_title("in-layer hexagonal order against strain")
+    return _save(fig, out)
+
+
+def _densest_layer(frame, tol=0.45):
+    d = DensityProfile().compute(frame)
+    peaks = np.asarray(d.peaks)
+    z0 = float(peaks[np.argmax(np.interp(peaks, d.z, d.rho))]) if len(peaks) else 0.5 * frame.box.lz
+    dz = frame.positions[:, 2] - z0
+    dz -= frame.box.lz * np.round(dz / frame.box.lz)
+    return np.abs(dz) < tol, z0
+
+
+def layer_snapshots(frame, out: Path) -> Path:
+    """The densest layer seen from above (x–y), coloured by ψ6 and by ψ4 (square-lattice defect chains)."""
+    plt = _plt()
+    o = LayerBondOrder().compute(frame)
+    sel, z0 = _densest_layer(frame)
+    pos = frame.positions[sel]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5), constrained_layout=True)
+    for ax, values, name in ((axes[0], o.psi6[sel], "ψ6"), (axes[1], o.psi4[sel], "ψ4")):
+        sc = ax.scatter(pos[:, 0], pos[:, 1], c=values, s=60, cmap="coolwarm", vmin=0, vmax=1, edgecolors="none")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x / d (flow)")
+        ax.set_ylabel("y / d (vorticity)")
+        ax.set_title(f"layer at z = {z0:.1f}: {name}")
+        fig.colorbar(sc, ax=ax, shrink=0.8, label=name)
+    return _save(fig, out)
+
+
+def local_phi_snapshot(frame, out: Path) -> Path:
+    """A slab through the box (x–z, |y − Ly/2| < 1) coloured by the local volume fraction within 5 d."""
+    plt = _plt()
+    radius = min(5.0, 0.49 * min(frame.box.lx, frame.box.ly, frame.box.lz))
+    lp = LocalVolumeFraction(radius).compute(frame)
+    sel = np.abs(frame.positions[:, 1] - 0.5 * frame.box.ly) < 1.0
+    fig, ax = plt.subplots(figsize=(6.5, 5.5), constrained_layout=True)
+    sc = ax.scatter(frame.positions[sel, 0], frame.positions[sel, 2], c=lp.local_phi[sel], s=40, cmap="magma",
+                    edgecolors="none")
+    fig.colorbar(sc, ax=ax, label=f"local φ (r = {radius:g} d)")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x / d (flow)")
+    ax.set_ylabel("z / d (gradient)")
+    ax.set_title("local volume fraction, slab |y − Ly/2| < d")
+    return _save(fig, out)
+
+
+def stress_localisation(frame, out: Path) -> Path | None:
+    """φ_l histogram of all vs high-stress particles, and the σ^i_xz distribution."""
+    if frame.stress is None:
+        return None
+    plt = _plt()
+    radius = min(5.0, 0.49 * min(frame.box.lx, frame.box.ly, frame.box.lz))
+    lp = LocalVolumeFraction(radius).compute(frame)
+    st = StressLocalisation().compute(frame, local_phi=lp.local_phi)
+    high = st.high_stress if st.high_stress.any() else st.sigma_xz >= st.quantile_threshold
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    bins = np.linspace(lp.local_phi.min(), lp.local_phi.max(), 30)
+    a1.hist(lp.local_phi, bins=bins, density=True, alpha=0.6, label="all")
+    a1.hist(lp.local_phi[high], bins=bins, density=True, alpha=0.6, label=f"high stress ({high.mean():.1%})")
+    a1.set_xlabel("local φ")
+    a1.set_ylabel("probability density")
+    a1.legend(frameon=False)
+    a2.hist(st.sigma_xz, bins=80, log=True, color="C2")
+    a2.axvline(st.threshold, color="k", ls="--", label=f"σ_t = {st.threshold:g}")
+    a2.axvline(st.quantile_threshold, color="C3", ls=":", label=f"{st.quantile:.0%} quantile")
+    a2.set_xlabel("σ^i_xz (stress × volume, kT units)")
+    a2.set_ylabel("count")
+    a2.legend(frameon=False, fontsize=8)
+    a2.set_title("per-particle shear stress (instantaneous, Brownian part included)")
+    return _save(fig, out)
+
+
+def steinhardt_maps(frame, out: Path) -> Path:
+    """q4–q6 and ŵ4–ŵ6 distributions with the fcc, hcp and bcc values marked."""
+    plt = _plt()
+    s = SteinhardtOrder().compute(frame)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    a1.hist2d(s.q4, s.q6, bins=60, cmap="Greys")
+    a2.hist2d(s.w4hat, s.w6hat, bins=60, cmap="Greys")
+    for k, (name, ref) in enumerate(STEINHARDT_REFERENCE.items()):
+        if not all(key in ref for key in ("q4", "q6", "w4hat", "w6hat")):
+            continue
+        a1.plot(ref["q4"], ref["q6"], "o", color=f"C{k}", label=name)
+        a2.plot(ref["w4hat"], ref["w6hat"], "o", color=f"C{k}", label=name)
+    a1.set_xlabel("q4")
+    a1.set_ylabel("q6")
+    a2.set_xlabel("ŵ4")
+    a2.set_ylabel("ŵ6")
+    a1.legend(frameon=False, fontsize=8)
+    a1.set_title("Steinhardt order (12 nearest neighbours)")
+    return _save(fig, out)
+
+
+def contact_network(frame, out: Path) -> Path | None:
+    """Contacts between high-stress particles in a slab (friction runs), x–z view."""
+    if frame.contacts is None or len(frame.contacts) == 0:
+        return None
+    plt = _plt()
+    pairs = np.asarray(frame.contacts)
+    pos = frame.positions
+    high = None
+    if frame.stress is not None:
+        st = StressLocalisation().compute(frame)
+        high = st.sigma_xz >= st.quantile_threshold if not st.high_stress.any() else st.high_stress
+    fig, ax = plt.subplots(figsize=(6.5, 6), constrained_layout=True)
+    box = frame.box
+    for i, j in pairs:
+        if high is not None and not (high[i] and high[j]):
+            continue
+        d = box.minimum_image((pos[j] - pos[i])[None].copy())[0]
+        ax.plot([pos[i, 0], pos[i, 0] + d[0]], [pos[i, 2], pos[i, 2] + d[2]], color="C3", lw=0.6)
+    ax.set_xlim(0, box.lx)
+    ax.set_ylim(0, box.lz)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x / d")
+    ax.set_ylabel("z / d")
+    ax.set_title("contact network of high-stress particles (projection)")
+    return _save(fig, out)
+
+
+def stress_through_switch(parent_dir: Path, child_dir: Path, out: Path) -> Path:
+    """Shear stress against strain through the switch from frictionless to frictional contacts."""
+    plt = _plt()
+    from .rheology import running_mean
+
+    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+    for d, label, color in ((parent_dir, "frictionless", "C0"), (child_dir, "friction on", "C3")):
+        t = read_thermo(d / "thermo.csv")
+        w = max(1, len(t["strain"]) // 50)
+        ax.plot(t["strain"], running_mean(t["sigma_xz"], w), color=color, label=label)
+    ax.set_xlabel("strain γ")
+    ax.set_ylabel("σ_xz (running mean)")
+    ax.set_title("shear stress through the friction switch")
+    ax.legend(frameon=False)
+    return _save(fig, out)
+
+
+def viscosity_vs_peclet(rows: list[dict], out: Path) -> Path:
+    """η against Pe (log axes) with the ordered fraction on the right axis; frictionless and frictional series."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    ax2 = ax.twinx()
+    for friction, color, label in ((False, "C0", "frictionless"), (True, "C3", "friction μ = 1")):
+        sel = sorted((r for r in rows if bool(r["friction"]) == friction), key=lambda r: r["peclet"])
+        if not sel:
+            continue
+        pe = [r["peclet"] for r in sel]
+        eta = [1.0 + r["viscosity_mean"] for r in sel]
+        err = [r["viscosity_std"] for r in sel]
+        ax.errorbar(pe, eta, yerr=err, marker="o", color=color, label=f"η_r, {label}", capsize=3)
+        ax2.plot(pe, [r["ordered_fraction"] for r in sel], marker="s", mfc="none", ls="--", color=color,
+                 label=f"ordered fraction, {label}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("Pe = 6π η0 a³ γ̇ / kT")
+    ax.set_ylabel("η_r = 1 + σ_xz/(η0 γ̇)")
+    ax2.set_ylabel("fraction with ψ6 > 0.6")
+    ax2.set_ylim(0, 1)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, frameon=False, fontsize=8)
+    ax.set_title("viscosity and order against Péclet number")
+    return _save(fig, out)

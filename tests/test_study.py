@@ -1,0 +1,125 @@
+"""The study end to end at a tiny size: a resumable sweep, its summary, the report and its page in a browser."""
+
+import json
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import base_config
+from densesusp import simulation, sweep
+from densesusp.io.thermo import read_thermo
+from densesusp.report import write_report
+
+
+def tiny_sweep_config():
+    cfg = base_config(system__n_particles=500, system__volume_fraction=0.45, shear__strain=0.03,
+                      run__sample_every=10, run__trajectory_every=50, run__checkpoint_every=60,
+                      prepare__melt_time=1.5, prepare__quench_time=0.3)
+    data = cfg.to_dict()
+    data["sweep"].update(rates=[10.0, 15.0], timesteps=[2e-5, 2e-5], friction=[False], parallel=1)
+    from densesusp.config import RunConfig
+
+    return RunConfig.from_dict(data)
+
+
+@pytest.fixture(scope="module")
+def finished_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep")
+    rows = sweep.run_sweep(tiny_sweep_config(), out, log=lambda m: None, progress=False)
+    return out, rows
+
+
+def test_sweep_points_and_summary(finished_sweep):
+    out, rows = finished_sweep
+    assert [r["point"] for r in rows] == ["phi0.45_rate10_frictionless", "phi0.45_rate15_frictionless"]
+    for r in rows:
+        assert r["peclet"] == pytest.approx(0.75 * np.pi * r["rate"])
+        assert r["strain_reached"] == pytest.approx(0.03, rel=1e-6)
+        assert np.isfinite(r["viscosity_mean"]) and r["viscosity_mean"] > 0
+        assert 0.0 <= r["ordered_fraction"] <= 1.0
+    assert (out / "summary.csv").exists() and json.loads((out / "summary.json").read_text())
+    # both points started from the same prepared state
+    from densesusp.io.gsd import read_state
+
+    s0 = [read_state(out / "points" / r["point"] / "trajectory.gsd", 0) for r in rows]
+    assert s0[0].n == s0[1].n == 500
+
+
+def test_friction_points_follow_their_frictionless_parent():
+    cfg = tiny_sweep_config()
+    data = cfg.to_dict()
+    data["sweep"]["friction"] = [True]
+    from densesusp.config import RunConfig
+
+    points = sweep.sweep_points(RunConfig.from_dict(data))
+    names = [p.name for p in points]
+    assert names.index("phi0.45_rate10_frictionless") < names.index("phi0.45_rate10_friction")
+    fric = [p for p in points if p.friction][0]
+    assert fric.parent == "phi0.45_rate10_frictionless"
+    assert fric.config.run.timestep <= 2e-5 and fric.config.model.friction
+
+
+def test_interrupted_sweep_resumes_without_redoing_or_losing(tmp_path, monkeypatch):
+    cfg = tiny_sweep_config()
+
+    class Killed(Exception):
+        pass
+
+    original = simulation.RunObserver.on_sample
+
+    def dying(self, state, row):
+        original(self, state, row)
+        if "rate15" in str(self.out) and state.step == 80:  # 100 steps at rate 15; checkpoint at 60
+            raise Killed
+
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
+    with pytest.raises(Killed):
+        sweep.run_sweep(cfg, tmp_path, log=lambda m: None, progress=False)
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
+    first = tmp_path / "points" / "phi0.45_rate10_frictionless" / "thermo.csv"
+    stamp = first.stat().st_mtime_ns
+    rows = sweep.run_sweep(cfg, tmp_path, log=lambda m: None, progress=False)
+    assert first.stat().st_mtime_ns == stamp  # the finished point was not redone
+    t = read_thermo(tmp_path / "points" / "phi0.45_rate15_frictionless" / "thermo.csv")
+    np.testing.assert_array_equal(t["step"], np.arange(10, 110, 10))  # every sample once, none lost
+    assert all(r["strain_reached"] == pytest.approx(0.03, rel=1e-6) for r in rows)
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    if os.environ.get("CI"):
+        pytest.fail("chromium is required in CI (.ci/run installs it)")
+    pytest.skip("no headless browser here")
+
+
+def _browser_check(page):
+    exe = _chromium()
+    dom = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=5000",
+                          "--dump-dom", page.resolve().as_uri()], capture_output=True, text=True, timeout=120).stdout
+    import re
+
+    m = re.search(r'data-images-ok="(\d+)/(\d+)"', dom)
+    assert m, "the page's load script did not run"
+    return int(m.group(1)), int(m.group(2))
+
+
+def test_run_report_opens_in_a_browser(finished_sweep):
+    out, rows = finished_sweep
+    run_dir = out / "points" / rows[0]["point"]
+    page = write_report(run_dir)
+    ok, total = _browser_check(page)
+    assert total >= 8 and ok == total  # viscosity, ρ(z), g(r_xy), ψ6(z), layers, local φ, stress, Steinhardt
+
+
+def test_sweep_report_opens_in_a_browser(finished_sweep):
+    out, _ = finished_sweep
+    page = write_report(out)
+    html = page.read_text()
+    assert "phi0.45_rate15_frictionless" in html  # the summary table
+    ok, total = _browser_check(page)
+    assert total >= 9 and ok == total
