@@ -88,7 +88,6 @@ class RunObserver:
         self.thermo = ThermoWriter(self.out / THERMO, self.resume_step)
         self.trajectory = TrajectoryWriter(self.out / TRAJECTORY, self.resume_step)
         self.bar = None
-        self.rows = 0
 
     def begin(self, state: State, start_step: int) -> None:
         self.bar = Progress(self.end_step - start_step, state.step - start_step, self.progress)
@@ -97,7 +96,6 @@ class RunObserver:
         row = dict(row)
         row.setdefault("dt", self.config.run.timestep)
         self.thermo.write(row)
-        self.rows += 1
         if self.bar is not None:
             self.bar.update(state.step, row)
 

@@ -1,6 +1,6 @@
 """Rheology over strain: reading the thermo table, steady-state detection, block averages, window statistics.
 
-- :func:`read_thermo` reads ``thermo.csv`` into a dict of float arrays (no pandas).
+- :func:`read_thermo` (from ``densesusp.io.thermo``) reads ``thermo.csv`` into a dict of float arrays.
 - :func:`steady_state_start` finds where the transient ends by the marginal standard error rule (MSER,
   White 1997) on blocks of ``block`` samples: the truncation d minimising ``Var(x[d:]) / (n − d)`` over the
   first half of the series.
@@ -12,28 +12,11 @@
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
-
-def read_thermo(path) -> dict[str, np.ndarray]:
-    """``thermo.csv`` → {column: float array}; non-numeric cells become NaN."""
-    with open(Path(path), newline="") as fh:
-        reader = csv.reader(fh)
-        header = [h.strip() for h in next(reader)]
-        rows = [r for r in reader if r]
-    out = {}
-    for c, name in enumerate(header):
-        col = np.empty(len(rows))
-        for k, r in enumerate(rows):
-            try:
-                col[k] = float(r[c])
-            except (ValueError, IndexError):
-                col[k] = np.nan
-        out[name] = col
-    return out
+from ..io.thermo import read_thermo  # noqa: F401  (re-exported: the analysis API reads thermo tables)
 
 
 def steady_state_start(x, block: int = 5) -> int:

@@ -68,10 +68,16 @@ def truncate_after(path: Path, step: int) -> None:
 
 
 def read_thermo(path: str | Path) -> dict[str, np.ndarray]:
-    """thermo.csv as a dict of numpy columns (``pandas.read_csv`` reads it too)."""
+    """thermo.csv as a dict of float columns (non-numeric or missing cells are NaN; ``pandas.read_csv`` works too)."""
     with open(path, newline="") as fh:
         reader = csv.reader(fh)
-        header = next(reader)
-        rows = [r for r in reader if len(r) == len(header)]
-    data = np.array(rows, dtype=float).reshape(-1, len(header))
-    return {name: data[:, k] for k, name in enumerate(header)}
+        header = [h.strip() for h in next(reader)]
+        rows = [r for r in reader if r]
+    data = np.full((len(rows), len(header)), np.nan)
+    for k, row in enumerate(rows):
+        for c, cell in enumerate(row[: len(header)]):
+            try:
+                data[k, c] = float(cell)
+            except ValueError:
+                pass
+    return {name: data[:, c] for c, name in enumerate(header)}
