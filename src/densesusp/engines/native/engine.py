@@ -80,6 +80,10 @@ class NativeEngine:
         self.last_particle_virial = None
         self.force_time = 0.0
         self.steps_done = 0
+        self._implicit = None
+        if config.run.integrator == "implicit":  # implicit pair drag, adaptive Δt (implicit.py)
+            from .implicit import ImplicitIntegrator
+            self._implicit = ImplicitIntegrator(self)
 
     # ------------------------------------------------------------------ buffers
     def _allocate(self, n: int) -> None:
@@ -139,6 +143,8 @@ class NativeEngine:
     # ------------------------------------------------------------------ stepping
     def step(self, state: State, want_virial: bool = False, want_particle: bool = False) -> None:
         """One velocity-Verlet step; needs ``self.force``/``self.torque`` of the previous evaluation."""
+        if self._implicit is not None:
+            return self._implicit.step(state, want_virial, want_particle)
         box = state.box
         lz = box.lz
         box.strain += self.rate * self.dt
@@ -192,9 +198,12 @@ class NativeEngine:
             self.torque[:] = forces["torque"]
         else:
             self.compute_forces(state, state.step)
+        if self._implicit is not None:
+            self._implicit.start(state, forces)
 
     def saved_forces(self) -> dict:
-        return {"force": self.force.copy(), "torque": self.torque.copy()}
+        extra = self._implicit.saved() if self._implicit is not None else {}
+        return {"force": self.force.copy(), "torque": self.torque.copy(), **extra}
 
     def _diagnose(self, state: State, step_disp: float) -> None:
         box = state.box
@@ -225,7 +234,10 @@ class NativeEngine:
     # ------------------------------------------------------------------ observables
     def observables(self, state: State) -> dict:
         """Stress split by force, pressure, temperatures and viscosity of the last evaluation (needs a virial)."""
-        return measure(state, self.last_virial, self.config.model.solvent_viscosity, self.rate)
+        row = measure(state, self.last_virial, self.config.model.solvent_viscosity, self.rate)
+        if self._implicit is not None:
+            row.update(self._implicit.thermo())
+        return row
 
 
 def measure(state: State, pair_virial: np.ndarray, eta0: float, rate: float) -> dict:

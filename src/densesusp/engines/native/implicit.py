@@ -1,0 +1,540 @@
+"""Implicit pair drag (Ball & Melrose 1997) with an adaptive timestep for the native engine.
+
+``[run] integrator = "implicit"`` replaces velocity Verlet by a step that treats the whole linear resistance R
+(isolated-sphere drag and the squeeze, shear and pump modes of every lubricated pair, shared/MODEL.md, Forces 1-2)
+implicitly, while the conservative forces (Yukawa repulsion) and the Brownian forces stay explicit:
+
+    (M/Δt + R(x^{n+1})) U^{n+1} = M U^n / Δt + F_cons(x^{n+1}) + F_B(x^{n+1}, step n+1) + b(x^{n+1})
+
+U = (v_1, ω_1, ..., v_N, ω_N) holds all 6N translational and rotational velocities, M = diag(m, m, m, I, I, I).
+The velocity-dependent forces of ``forces/lubrication.py`` and ``forces/drag.py`` are affine in U,
+
+    F_lub+drag(x, U) = b(x) − R(x) U,
+
+with b(x) the affine-flow terms: drag toward u∞(r_i) and Ω∞, the −hΓ·n shift of the lubrication and the
+Lees–Edwards velocity jump of pairs that interact through a z image. The right-hand side F_cons + F_B + b is
+therefore the existing force evaluation (``NativeEngine.compute_forces``) at U = 0, and R U is the linear part.
+
+Order of one step n → n+1 (the semi-implicit, "symplectic" Euler scheme of Ball & Melrose):
+
+    1. strain += γ̇ Δt;  x^{n+1} = x^n + Δt U^n;  wrap (a z-face crossing shifts x by ∓γLz and v_x by ∓γ̇Lz)
+    2. forces at x^{n+1} with U = 0 (repulsion, Brownian draw of step n+1 at the current Δt, affine terms b)
+    3. solve the system above for U^{n+1} by preconditioned conjugate gradients (6×6 block-Jacobi: each
+       particle's diagonal block of M/Δt + R inverted), warm-started from U^n, to ‖r‖ ≤ cg_tolerance ‖rhs‖
+    4. on sample steps, the forces again at (x^{n+1}, U^{n+1}) with the same Brownian draw: the virial (stress
+       split by force) of exactly the forces applied in the step; the kinetic stress and temperatures use U^{n+1}
+    5. choose Δt for the next step from U^{n+1} (below)
+
+Relabelled, this is v ← v + Δt F(x)/m (implicit in the drag), then x ← x + Δt v: first order in Δt, A- and
+L-stable in the resistance, so Δt is limited by the explicit repulsion and by the accuracy of the drift, not by
+a_sq(h_in)/m as the explicit scheme is (shared/MODEL.md, Dynamics).
+
+Temperature. For a fixed configuration the step is a discretised Ornstein–Uhlenbeck process. With the Brownian
+forces as in the explicit engine (variance 2kT R/Δt per mode) its stationary velocity covariance is, mode by mode
+of the generalised eigenproblem R φ = λ M φ, ⟨(φ·M U)²⟩ = kT / (1 + λΔt/2): the position diffusion of every mode
+is exact (2kT/λ per unit time, overdamped limit), the kinetic temperature of stiff modes (λΔt ≫ 2) is low.
+For the drag modes (λ = 6πη0a/m = 9.4) at Δt = 1e-3 that is −0.5 %; the lubrication modes of close pairs are
+colder. ``implicit_exact_kT = true`` adds R w, w a random velocity of covariance kT M⁻¹, to the Brownian force;
+the noise covariance becomes kT (2R/Δt + R M⁻¹ R) and the stationary covariance exactly kT M⁻¹ for any Δt (the
+price: position diffusion of mode λ overestimated by 1 + λΔt/2). The pair part of R w is a Brownian force (zero
+mean given x) and is counted in the Brownian virial.
+
+Adaptive step (``[run] adaptive = true``). After each solve, with Δu_n the normal relative velocity of a
+lubricated pair (Lees–Edwards jump included) and v' = v − u∞ the peculiar velocity,
+
+    rate = max( max_pairs |Δu_n| / max(h, h_floor),  max_i |v'_i| / d )
+    Δt_next = clip( min(grow Δt, adapt_fraction / rate), dt_min, dt_max ),   grow = 1.1
+
+so that the next drift moves no pair by more than ``adapt_fraction`` of its gap (nor any particle by more than
+that fraction of d, relative to the affine flow); Δt shrinks at once and grows by at most 10 % a step. The gap
+floor h_floor (``adapt_gap_floor``, default the Yukawa length 1/κ = 0.01 d, h_in without repulsion) is needed
+because the Brownian relative displacement of a squeeze mode per step is ≈ sqrt(4 kT Δt / a_sq(h)) ∝ sqrt(h Δt):
+"a fraction f of the gap itself" would force Δt < f² h a_sq h / (4 kT) → 0 for the closest pairs, below the
+explicit step. 1/κ is the length on which the explicit repulsion changes; below it the squeeze keeps the drift
+bounded and the repulsion stiffness k = Aκe^(−κh) stays below a_sq/Δt for the steps that occur. The
+strain advances by γ̇Δt with the Δt actually used; the current Δt travels in checkpoints (``saved_forces()``)
+so a resumed run continues bit for bit; thermo rows gain ``dt``, ``cg_iterations`` and ``cg_residual``.
+
+The resistance action uses a per-step compacted copy of the lubricated pairs of the half Verlet list (unit
+vector, gap, image index, three resistances) and, like ``forces/pair.py``, per-chunk buffers so that Newton's
+third law needs no atomics and the result does not depend on the thread count.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .forces import pair as pairmod
+from .forces.lubrication import resistances
+from .integrate import kick_drift
+from .neighbors import minimum_image
+from .rng import counter_key, unit_uniform
+
+N_CHUNKS = pairmod.N_CHUNKS
+GROW = 1.1
+STREAM_EXACT_KT = np.uint64(0x2468ACE1)
+
+
+# ---------------------------------------------------------------------------- pair data
+@njit(parallel=True, cache=True)
+def build_pairs(pos, row_start, neighbors, lx, ly, lz, shift, a, eta0, xi_in, r_lub, use_lub,
+                pn, ph, pk, pres):
+    """Per Verlet entry q: unit vector n (i → j), raw gap h, z-image index k and (a_sq, a_sh, a_pu).
+
+    Entries beyond the lubrication cutoff (or with lubrication off) get a_sq = 0 and are skipped by the kernels.
+    """
+    n = pos.shape[0]
+    r_lub2 = r_lub * r_lub
+    for i in prange(n):
+        for q in range(row_start[i], row_start[i + 1]):
+            j = neighbors[q]
+            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
+                                          pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
+            r2 = dx * dx + dy * dy + dz * dz
+            if not use_lub or r2 >= r_lub2:
+                pres[q, 0] = 0.0
+                pres[q, 1] = 0.0
+                pres[q, 2] = 0.0
+                continue
+            r = math.sqrt(r2)
+            pn[q, 0] = dx / r
+            pn[q, 1] = dy / r
+            pn[q, 2] = dz / r
+            h = r - 2.0 * a
+            ph[q] = h
+            pk[q] = k
+            a_sq, a_sh, a_pu = resistances(max(h / a, xi_in), eta0, a)
+            pres[q, 0] = a_sq
+            pres[q, 1] = a_sh
+            pres[q, 2] = a_pu
+
+
+@njit(inline="always", cache=True)
+def _pair_action(nx, ny, nz, a_sq, a_sh, a_pu, a, x, i, j):
+    """Force on i, torque on i, torque on j of the linear lubrication law at velocities x (no affine terms)."""
+    sx = x[i, 3] + x[j, 3]
+    sy = x[i, 4] + x[j, 4]
+    sz = x[i, 5] + x[j, 5]
+    ux = x[j, 0] - x[i, 0] - a * (sy * nz - sz * ny)
+    uy = x[j, 1] - x[i, 1] - a * (sz * nx - sx * nz)
+    uz = x[j, 2] - x[i, 2] - a * (sx * ny - sy * nx)
+    un = ux * nx + uy * ny + uz * nz
+    vtx = ux - un * nx
+    vty = uy - un * ny
+    vtz = uz - un * nz
+    fx = a_sq * un * nx + a_sh * vtx
+    fy = a_sq * un * ny + a_sh * vty
+    fz = a_sq * un * nz + a_sh * vtz
+    tsx = a * a_sh * (ny * vtz - nz * vty)
+    tsy = a * a_sh * (nz * vtx - nx * vtz)
+    tsz = a * a_sh * (nx * vty - ny * vtx)
+    dwx = x[j, 3] - x[i, 3]
+    dwy = x[j, 4] - x[i, 4]
+    dwz = x[j, 5] - x[i, 5]
+    dwn = dwx * nx + dwy * ny + dwz * nz
+    tpx = a_pu * (dwx - dwn * nx)
+    tpy = a_pu * (dwy - dwn * ny)
+    tpz = a_pu * (dwz - dwn * nz)
+    return fx, fy, fz, tsx + tpx, tsy + tpy, tsz + tpz, tsx - tpx, tsy - tpy, tsz - tpz
+
+
+@njit(parallel=True, cache=True)
+def matvec(x, y, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r):
+    """y = (diag(diag_t I3, diag_r I3) + R_pair) x for x, y of shape (N, 6) (v then ω of each particle).
+
+    ``diag_t`` = m/Δt + 6πη0a and ``diag_r`` = I/Δt + 8πη0a³ give the system matrix; m = I = 0 (diag_t = ζ_t,
+    diag_r = ζ_r) gives R alone. R_pair x is minus the pair lubrication forces/torques at velocities x.
+    """
+    n = x.shape[0]
+    nchunk = buf.shape[0]
+    for c in prange(nchunk):
+        lo = (c * n) // nchunk
+        hi = ((c + 1) * n) // nchunk
+        b = buf[c]
+        for i in range(lo, n):  # rows of chunk c touch only particles >= lo (half list: j > i)
+            for d in range(6):
+                b[i, d] = 0.0
+        for i in range(lo, hi):
+            for q in range(row_start[i], row_start[i + 1]):
+                a_sq = pres[q, 0]
+                if a_sq == 0.0:
+                    continue
+                j = neighbors[q]
+                fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz = _pair_action(
+                    pn[q, 0], pn[q, 1], pn[q, 2], a_sq, pres[q, 1], pres[q, 2], a, x, i, j)
+                b[i, 0] -= fx
+                b[i, 1] -= fy
+                b[i, 2] -= fz
+                b[j, 0] += fx
+                b[j, 1] += fy
+                b[j, 2] += fz
+                b[i, 3] -= tix
+                b[i, 4] -= tiy
+                b[i, 5] -= tiz
+                b[j, 3] -= tjx
+                b[j, 4] -= tjy
+                b[j, 5] -= tjz
+    for i in prange(n):
+        for d in range(3):
+            y[i, d] = diag_t * x[i, d]
+            y[i, 3 + d] = diag_r * x[i, 3 + d]
+        for c in range(nchunk):
+            if (c * n) // nchunk > i:
+                break
+            for d in range(6):
+                y[i, d] += buf[c, i, d]
+
+
+@njit(inline="always", cache=True)
+def _add_pair_block(blk, nx, ny, nz, a_sq, a_sh, a_pu, a, sign):
+    """Add a pair's contribution to one particle's 6×6 diagonal block (``sign`` = +1 for i, −1 for j):
+
+        [[ a_sq nn + a_sh P,   −s a a_sh [n]× ],
+         [ s a a_sh [n]×,      (a² a_sh + a_pu) P ]],   P = I − nn,  [n]× w = n × w
+    """
+    nv = (nx, ny, nz)
+    c = a * a_sh * sign
+    rot = a * a * a_sh + a_pu
+    for p in range(3):
+        for q in range(3):
+            nn = nv[p] * nv[q]
+            eye = 1.0 if p == q else 0.0
+            blk[p * 6 + q] += a_sq * nn + a_sh * (eye - nn)
+            blk[(3 + p) * 6 + 3 + q] += rot * (eye - nn)
+    # [n]× = [[0, −nz, ny], [nz, 0, −nx], [−ny, nx, 0]]
+    cx = ((0.0, -nz, ny), (nz, 0.0, -nx), (-ny, nx, 0.0))
+    for p in range(3):
+        for q in range(3):
+            blk[p * 6 + 3 + q] -= c * cx[p][q]
+            blk[(3 + p) * 6 + q] += c * cx[p][q]
+
+
+@njit(parallel=True, cache=True)
+def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv_blocks):
+    """Inverse of each particle's 6×6 diagonal block of M/Δt + R (Gauss–Jordan; the blocks are SPD)."""
+    n = inv_blocks.shape[0]
+    nchunk = blk_buf.shape[0]
+    for c in prange(nchunk):
+        lo = (c * n) // nchunk
+        hi = ((c + 1) * n) // nchunk
+        bb = blk_buf[c]
+        for i in range(lo, n):
+            for d in range(36):
+                bb[i, d] = 0.0
+        for i in range(lo, hi):
+            for q in range(row_start[i], row_start[i + 1]):
+                a_sq = pres[q, 0]
+                if a_sq == 0.0:
+                    continue
+                j = neighbors[q]
+                _add_pair_block(bb[i], pn[q, 0], pn[q, 1], pn[q, 2], a_sq, pres[q, 1], pres[q, 2], a, 1.0)
+                _add_pair_block(bb[j], pn[q, 0], pn[q, 1], pn[q, 2], a_sq, pres[q, 1], pres[q, 2], a, -1.0)
+    for i in prange(n):
+        m = np.zeros((6, 12))
+        for p in range(6):
+            for q in range(6):
+                s = 0.0
+                for c in range(nchunk):
+                    if (c * n) // nchunk > i:
+                        break
+                    s += blk_buf[c, i, p * 6 + q]
+                m[p, q] = s
+            m[p, p] += diag_t if p < 3 else diag_r
+            m[p, 6 + p] = 1.0
+        for p in range(6):
+            piv = 1.0 / m[p, p]
+            for q in range(12):
+                m[p, q] *= piv
+            for r in range(6):
+                if r != p:
+                    f = m[r, p]
+                    if f != 0.0:
+                        for q in range(12):
+                            m[r, q] -= f * m[p, q]
+        for p in range(6):
+            for q in range(6):
+                inv_blocks[i, p, q] = m[p, 6 + q]
+
+
+@njit(parallel=True, cache=True)
+def apply_blocks(inv_blocks, r, z):
+    """z_i = B_i⁻¹ r_i for every particle."""
+    for i in prange(r.shape[0]):
+        for p in range(6):
+            s = 0.0
+            for q in range(6):
+                s += inv_blocks[i, p, q] * r[i, q]
+            z[i, p] = s
+
+
+@njit(parallel=True, cache=True)
+def displacement_rate(u, pos, row_start, neighbors, pn, ph, pk, pres, h_floor, rate, vjump):
+    """max( max_pairs |Δu_n| / max(h, h_floor),  max_i |v_i − u∞(r_i)| / d ) for the adaptive step (d = 1)."""
+    n = u.shape[0]
+    best = np.zeros(n)
+    for i in prange(n):
+        vx = u[i, 0] - rate * pos[i, 2]
+        w = math.sqrt(vx * vx + u[i, 1] * u[i, 1] + u[i, 2] * u[i, 2])
+        for q in range(row_start[i], row_start[i + 1]):
+            if pres[q, 0] == 0.0:
+                continue
+            j = neighbors[q]
+            dun = ((u[j, 0] - u[i, 0] - pk[q] * vjump) * pn[q, 0] + (u[j, 1] - u[i, 1]) * pn[q, 1]
+                   + (u[j, 2] - u[i, 2]) * pn[q, 2])
+            g = abs(dun) / max(ph[q], h_floor)
+            if g > w:
+                w = g
+        if w != w:
+            w = math.inf
+        best[i] = w
+    return best.max()
+
+
+@njit(parallel=True, cache=True)
+def thermal_velocities(seed, step, n, sd_t, sd_r, out):
+    """w with ⟨w w⟩ = kT M⁻¹ (unit-variance uniform numbers of a stream of its own) for ``implicit_exact_kT``."""
+    for i in prange(n):
+        key = counter_key(seed, step, STREAM_EXACT_KT, i)
+        for d in range(3):
+            out[i, d] = sd_t * unit_uniform(key, d)
+            out[i, 3 + d] = sd_r * unit_uniform(key, 3 + d)
+
+
+# ---------------------------------------------------------------------------- the integrator
+class ImplicitIntegrator:
+    """Implicit pair-drag step with adaptive Δt, attached to a :class:`NativeEngine` (see module docstring)."""
+
+    def __init__(self, engine):
+        self.engine = engine
+        run = engine.config.run
+        self.tolerance = run.cg_tolerance
+        self.max_iterations = run.cg_max_iterations
+        self.adaptive = run.adaptive
+        self.dt_min = run.dt_min
+        self.dt_max = run.dt_max
+        self.fraction = run.adapt_fraction
+        m = engine.config.model
+        self.gap_floor = run.adapt_gap_floor or (1.0 / m.yukawa_kappa if engine.settings.repulsion else 0.0)
+        self.exact_kT = run.implicit_exact_kT
+        self.dt = engine.dt
+        self.cg_iterations = 0
+        self.cg_residual = 0.0
+        self.total_iterations = 0
+        self.solves = 0
+        self._n = -1
+        self._npairs = -1
+
+    # ------------------------------------------------------------------ set-up
+    @property
+    def mass(self):
+        from .engine import INERTIA, MASS
+
+        return MASS, INERTIA
+
+    def _allocate(self, n: int) -> None:
+        if n != self._n:
+            self.buf = np.zeros((N_CHUNKS, n, 6))
+            self.blk_buf = np.zeros((N_CHUNKS, n, 36))
+            self.inv_blocks = np.zeros((n, 6, 6))
+            self.u = np.zeros((n, 6))
+            self.rhs = np.zeros((n, 6))
+            self.w = np.zeros((n, 6))
+            self._vecs = [np.zeros((n, 6)) for _ in range(3)]
+            self.zero3 = np.zeros((n, 3))
+            self.zero3b = np.zeros((n, 3))
+            self._n = n
+        m = max(self.engine.verlet.n_pairs, 1)
+        if m > self._npairs:
+            m = int(m * 1.2) + 16
+            self.pn = np.zeros((m, 3))
+            self.ph = np.zeros(m)
+            self.pk = np.zeros(m)
+            self.pres = np.zeros((m, 3))
+            self._npairs = m
+
+    def coefficients(self, dt: float | None = None, inertia: bool = True) -> tuple[float, float]:
+        """(diag_t, diag_r): the one-body diagonal of M/Δt + R (``inertia=False``: of R alone)."""
+        eng = self.engine
+        dt = self.dt if dt is None else dt
+        mass, inert = self.mass
+        eta0 = eng.config.model.solvent_viscosity
+        from .engine import RADIUS
+
+        zt = 6.0 * math.pi * eta0 * RADIUS if eng.settings.drag else 0.0
+        zr = 8.0 * math.pi * eta0 * RADIUS**3 if eng.settings.drag else 0.0
+        if inertia:
+            return mass / dt + zt, inert / dt + zr
+        return zt, zr
+
+    def prepare(self, state) -> None:
+        """Neighbour list (if needed) and the per-step pair data at the state's positions."""
+        eng = self.engine
+        if eng.verlet.row_start is None:
+            eng.rebuild(state)
+        self._allocate(state.n)
+        from .engine import RADIUS
+
+        p = eng.params
+        box = state.box
+        build_pairs(state.positions, eng.verlet.row_start, eng.verlet.neighbors, box.lx, box.ly, box.lz, box.shift,
+                    RADIUS, eng.config.model.solvent_viscosity, p[pairmod.P_XI_IN], p[pairmod.P_R_LUB],
+                    bool(eng.settings.lubrication), self.pn, self.ph, self.pk, self.pres)
+
+    # ------------------------------------------------------------------ linear algebra
+    def apply(self, x: np.ndarray, y: np.ndarray | None = None, inertia: bool = True, dt: float | None = None):
+        """y = (M/Δt + R) x (``inertia=False``: R x) for x of shape (N, 6); needs :meth:`prepare`."""
+        from .engine import RADIUS
+
+        y = np.empty_like(x) if y is None else y
+        dt_, dr_ = self.coefficients(dt, inertia)
+        eng = self.engine
+        matvec(x, y, self.buf, eng.verlet.row_start, eng.verlet.neighbors, self.pn, self.pres, RADIUS, dt_, dr_)
+        return y
+
+    def solve(self, rhs: np.ndarray, x: np.ndarray, dt: float | None = None) -> tuple[int, float]:
+        """Preconditioned CG for (M/Δt + R) x = rhs, x holding the initial guess; returns (iterations, ‖r‖/‖rhs‖)."""
+        from .engine import RADIUS
+
+        eng = self.engine
+        dt_, dr_ = self.coefficients(dt)
+        rs, nb = eng.verlet.row_start, eng.verlet.neighbors
+        block_jacobi(rs, nb, self.pn, self.pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks)
+        r, z, ap = self._vecs
+        matvec(x, ap, self.buf, rs, nb, self.pn, self.pres, RADIUS, dt_, dr_)
+        np.subtract(rhs, ap, out=r)
+        bnorm = math.sqrt(float(np.vdot(rhs, rhs))) or 1.0
+        rnorm = math.sqrt(float(np.vdot(r, r)))
+        if rnorm <= self.tolerance * bnorm:
+            return 0, rnorm / bnorm
+        apply_blocks(self.inv_blocks, r, z)
+        p = z.copy()
+        rz = float(np.vdot(r, z))
+        it = 0
+        while it < self.max_iterations:
+            it += 1
+            matvec(p, ap, self.buf, rs, nb, self.pn, self.pres, RADIUS, dt_, dr_)
+            alpha = rz / float(np.vdot(p, ap))
+            x += alpha * p
+            r -= alpha * ap
+            rnorm = math.sqrt(float(np.vdot(r, r)))
+            if rnorm <= self.tolerance * bnorm or not math.isfinite(rnorm):
+                break
+            apply_blocks(self.inv_blocks, r, z)
+            rz_new = float(np.vdot(r, z))
+            beta = rz_new / rz
+            rz = rz_new
+            p *= beta
+            p += z
+        return it, rnorm / bnorm
+
+    # ------------------------------------------------------------------ stepping
+    def _forces_at_zero_velocity(self, state, want_virial=False, want_particle=False):
+        """F_cons + F_B + b at the state's positions: the engine's force evaluation at U = 0."""
+        eng = self.engine
+        vel, omg = state.velocities, state.omegas
+        self.zero3[:] = 0.0
+        self.zero3b[:] = 0.0
+        state.velocities, state.omegas = self.zero3, self.zero3b
+        try:
+            eng.compute_forces(state, state.step, want_virial, want_particle)
+        finally:
+            state.velocities, state.omegas = vel, omg
+
+    def step(self, state, want_virial: bool = False, want_particle: bool = False) -> None:
+        eng = self.engine
+        from .engine import INERTIA, MASS
+
+        dt = self.dt
+        eng.dt = dt
+        box = state.box
+        lz = box.lz
+        box.strain += eng.rate * dt
+        self._allocate(state.n)
+        step_disp, total_disp = kick_drift(state.positions, state.velocities, state.omegas, self.zero3, self.zero3b,
+                                           eng.disp, dt, 1.0 / MASS, 1.0 / INERTIA, box.lx, box.ly, lz, box.shift,
+                                           eng.rate)
+        state.step += 1
+        state.time += dt
+        limit = 0.1 + eng.rate * lz * dt
+        if not step_disp < limit:
+            eng._diagnose(state, step_disp)
+        if eng.verlet.needs_rebuild(total_disp, box.strain, lz):
+            eng.rebuild(state)
+        self.prepare(state)
+        exact = self.exact_kT and eng.kT > 0 and eng.settings.brownian
+        self._forces_at_zero_velocity(state)
+        u, rhs = self.u, self.rhs
+        u[:, :3] = state.velocities
+        u[:, 3:] = state.omegas
+        rhs[:, :3] = eng.force
+        rhs[:, 3:] = eng.torque
+        rhs[:, :3] += (MASS / dt) * state.velocities
+        rhs[:, 3:] += (INERTIA / dt) * state.omegas
+        if exact:
+            thermal_velocities(state.seed, state.step, state.n, math.sqrt(eng.kT / MASS),
+                               math.sqrt(eng.kT / INERTIA), self.w)
+            rhs += self.apply(self.w, inertia=False)
+        it, res = self.solve(rhs, u)
+        self.cg_iterations, self.cg_residual = it, res
+        self.total_iterations += it
+        self.solves += 1
+        state.velocities[:] = u[:, :3]
+        state.omegas[:] = u[:, 3:]
+        if want_virial:
+            eng.compute_forces(state, state.step, True, want_particle)
+            if exact:
+                self._exact_kT_virial(state, want_particle)
+        if self.adaptive:
+            self.dt = self.next_dt(state)
+        eng.steps_done += 1
+
+    def _exact_kT_virial(self, state, want_particle):
+        """Move the virial of the pair part of R w from the lubrication into the Brownian law (see docstring).
+
+        The lubrication law at velocities w with γ̇ = 0 (no jump, no affine terms) is exactly −R_pair w.
+        """
+        eng = self.engine
+        vel, omg = state.velocities, state.omegas
+        keep_v = eng.last_virial.copy()
+        keep_p = eng.last_particle_virial.copy() if want_particle else None
+        rate = eng.rate
+        state.velocities = np.ascontiguousarray(self.w[:, :3])
+        state.omegas = np.ascontiguousarray(self.w[:, 3:])
+        eng.rate = 0.0
+        try:
+            eng.compute_forces(state, state.step, True, want_particle)
+        finally:
+            state.velocities, state.omegas = vel, omg
+            eng.rate = rate
+        lub, brown = pairmod.F_LUB, pairmod.F_BROWN
+        keep_v[brown] -= eng.last_virial[lub]
+        eng.last_virial = keep_v
+        if want_particle:
+            keep_p[:, brown] -= eng.last_particle_virial[:, lub]
+            eng.last_particle_virial = keep_p
+
+    def next_dt(self, state) -> float:
+        eng = self.engine
+        p = eng.params
+        from .engine import RADIUS
+
+        h_floor = self.gap_floor if self.gap_floor > 0 else p[pairmod.P_XI_IN] * RADIUS
+        g = displacement_rate(self.u, state.positions, eng.verlet.row_start, eng.verlet.neighbors, self.pn,
+                              self.ph, self.pk, self.pres, h_floor, eng.rate, eng.rate * state.box.lz)
+        target = self.fraction / g if g > 0 else self.dt_max
+        return float(min(max(min(GROW * self.dt, target), self.dt_min), self.dt_max))
+
+    # ------------------------------------------------------------------ bookkeeping
+    def start(self, state, forces: dict | None = None) -> None:
+        if forces is not None and "dt" in forces:
+            self.dt = float(np.asarray(forces["dt"]))
+        self.engine.dt = self.dt
+
+    def saved(self) -> dict:
+        return {"dt": np.float64(self.dt)}
+
+    def thermo(self) -> dict:
+        return {"dt": self.engine.dt, "cg_iterations": self.cg_iterations, "cg_residual": self.cg_residual}

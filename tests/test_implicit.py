@@ -1,0 +1,323 @@
+"""The implicit pair-drag integrator (engines/native/implicit.py): resistance action, SPD, CG, kT, resume, rheology."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import base_config, dense_state
+from densesusp import simulation
+from densesusp.config import ConfigError
+from densesusp.engines.native import ForceSettings, NativeEngine
+from densesusp.engines.native.engine import INERTIA, MASS
+from densesusp.io.thermo import read_thermo
+
+
+def implicit_engine(n, phi=0.54, rate=0.0, kT=0.0, repulsion=False, brownian=False, dt=1e-3, threads=2, **over):
+    over.setdefault("run__dt_max", max(dt, 1e-3))
+    cfg = base_config(system__n_particles=n, system__volume_fraction=phi, shear__rate=max(rate, 1.0),
+                      run__integrator="implicit", run__timestep=dt, run__steps=1, **over)
+    return NativeEngine(cfg, threads=threads, kT=kT, rate=rate,
+                        settings=ForceSettings(brownian=brownian, repulsion=repulsion))
+
+
+@pytest.fixture(scope="module")
+def dense():
+    """A dense (φ = 0.54) configuration with random velocities and spins and the implicit engine on it."""
+    st = dense_state(500, 0.54, seed=5, rate=0.0)
+    eng = implicit_engine(500)
+    eng.start(st)
+    eng._implicit.prepare(st)
+    return st, eng
+
+
+def test_resistance_action_is_minus_the_lubrication_and_drag_forces(dense):
+    """R U = −(F_lub + F_drag)(U) of forces/pair.py + drag.py at kT = 0, no repulsion, γ̇ = 0 (no affine terms)."""
+    st, eng = dense
+    imp = eng._implicit
+    assert imp.pres[: eng.verlet.n_pairs, 0].astype(bool).sum() > 3 * st.n  # dense: many lubricated pairs
+    eng.compute_forces(st, st.step)
+    u = np.hstack([st.velocities, st.omegas])
+    ru = imp.apply(u, inertia=False)
+    f = np.hstack([eng.force, eng.torque])
+    scale = np.abs(f).max()
+    np.testing.assert_allclose(ru, -f, rtol=0, atol=1e-13 * scale)
+    # the system matrix adds M/Δt
+    au = imp.apply(u, dt=1e-3)
+    m = np.array([MASS] * 3 + [INERTIA] * 3)
+    np.testing.assert_allclose(au, ru + u * m / 1e-3, rtol=0, atol=1e-13 * scale)
+
+
+def test_resistance_is_symmetric_positive_definite(dense):
+    st, eng = dense
+    imp = eng._implicit
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = rng.normal(size=(st.n, 6))
+        y = rng.normal(size=(st.n, 6))
+        rx, ry = imp.apply(x, inertia=False), imp.apply(y, inertia=False)
+        xry, yrx = np.vdot(x, ry), np.vdot(y, rx)
+        assert xry == pytest.approx(yrx, rel=1e-12)
+        assert np.vdot(x, rx) > 0
+    # the lubricated-pair part vanishes on a uniform translation: only the drag 6πη0a U remains
+    u = np.zeros((st.n, 6))
+    u[:, 0] = 0.7
+    ru = imp.apply(u, inertia=False)
+    np.testing.assert_allclose(ru[:, :3], 3 * math.pi * 0.7 * np.array([1, 0, 0]) * np.ones((st.n, 1)), atol=1e-10)
+    np.testing.assert_allclose(ru[:, 3:], 0.0, atol=1e-10)
+
+
+@pytest.fixture(scope="module")
+def small():
+    """A small dense system (N = 108) whose 648 × 648 resistance matrix is assembled column by column."""
+    st = dense_state(108, 0.54, seed=7, rate=0.0)
+    st.positions *= 0.985  # squeezed a little (φ ≈ 0.56): closer pairs, a stiffer resistance
+    st.box.lx *= 0.985
+    st.box.ly *= 0.985
+    st.box.lz *= 0.985
+    eng = implicit_engine(108, threads=1)  # 648 tiny products: one thread avoids parallel start-up costs
+    eng.start(st)
+    eng._implicit.prepare(st)
+    imp = eng._implicit
+    n6 = 6 * st.n
+    r = np.empty((n6, n6))
+    e = np.zeros((st.n, 6))
+    for k in range(n6):
+        e.flat[k] = 1.0
+        r[:, k] = imp.apply(e, inertia=False).ravel()
+        e.flat[k] = 0.0
+    return st, eng, r
+
+
+def test_dense_resistance_spd_and_bounded_by_the_drag(small):
+    st, eng, r = small
+    np.testing.assert_allclose(r, r.T, rtol=0, atol=1e-12 * np.abs(r).max())
+    lam = np.linalg.eigvalsh(r)
+    # R = drag (6πη0a = 3π, 8πη0a³ = π) + pair part (positive semi-definite): λ_min ≥ π
+    assert lam[0] >= math.pi * (1 - 1e-9)
+    assert lam[-1] > 20 * lam[0]  # stiff: the lubrication is there
+
+
+def test_block_jacobi_inverts_the_diagonal_blocks(small):
+    st, eng, r = small
+    imp = eng._implicit
+    dt = 1e-3
+    dt_, dr_ = imp.coefficients(dt)
+    from densesusp.engines.native.implicit import block_jacobi
+
+    block_jacobi(eng.verlet.row_start, eng.verlet.neighbors, imp.pn, imp.pres, 0.5, dt_, dr_, imp.blk_buf,
+                 imp.inv_blocks)
+    a = r + np.diag(np.tile([MASS / dt] * 3 + [INERTIA / dt] * 3, st.n))
+    for i in (0, 17, 55, 107):
+        blk = a[6 * i:6 * i + 6, 6 * i:6 * i + 6]
+        np.testing.assert_allclose(imp.inv_blocks[i] @ blk, np.eye(6), atol=1e-10)
+
+
+@pytest.mark.parametrize("dt", [1e-4, 1e-2])
+def test_cg_solves_the_dense_system(small, dt):
+    st, eng, r = small
+    imp = eng._implicit
+    a = r + np.diag(np.tile([MASS / dt] * 3 + [INERTIA / dt] * 3, st.n))
+    rng = np.random.default_rng(3)
+    b = rng.normal(size=(st.n, 6)) * 100
+    exact = np.linalg.solve(a, b.ravel()).reshape(st.n, 6)
+    imp.tolerance = 1e-12
+    x = np.zeros((st.n, 6))
+    it, res = imp.solve(b, x, dt=dt)
+    assert res <= 1e-12 and 0 < it < 200
+    np.testing.assert_allclose(x, exact, rtol=0, atol=1e-9 * np.abs(exact).max())
+    # warm start from the solution: no iteration
+    it2, _ = imp.solve(b, x.copy(), dt=dt)
+    assert it2 == 0
+
+
+def test_implicit_step_solves_the_discrete_equation():
+    """After a step, M (U^{n+1} − U^n)/Δt equals the forces of the engine at (x^{n+1}, U^{n+1}) (the equation)."""
+    st = dense_state(500, 0.5, seed=9, rate=1.0)
+    eng = implicit_engine(500, phi=0.5, rate=1.0, kT=1.0, repulsion=True, brownian=True, dt=2e-4, threads=1,
+                          run__adaptive=False, run__cg_tolerance=1e-12)
+    eng.start(st)
+    for _ in range(3):
+        eng.step(st)
+    v0, w0 = st.velocities.copy(), st.omegas.copy()
+    from densesusp.engines.native.integrate import kick_drift  # noqa: F401  (the drift the step uses)
+
+    eng.step(st, want_virial=True)
+    # velocities jump by ∓γ̇Lz when a particle crosses a z face in the drift: undo for those
+    dv = st.velocities - v0
+    jump = np.abs(np.round(dv[:, 0] / (eng.rate * st.box.lz)))
+    ok = jump == 0
+    accel = MASS * dv[ok] / eng.dt
+    np.testing.assert_allclose(accel, eng.force[ok], rtol=0, atol=1e-8 * np.abs(eng.force).max())
+    np.testing.assert_allclose(INERTIA * (st.omegas - w0) / eng.dt, eng.torque, rtol=0,
+                               atol=1e-8 * np.abs(eng.torque).max())
+    row = eng.observables(st)
+    assert row["cg_iterations"] > 0 and row["cg_residual"] <= 1e-12 and row["dt"] == 2e-4
+
+
+def rest_temperatures(exact, dt, steps=2500, adaptive=False):
+    st = dense_state(500, 0.45, seed=11, rate=0.0)
+    rng = np.random.default_rng(0)
+    st.velocities = rng.normal(size=st.velocities.shape)
+    st.omegas = rng.normal(size=st.omegas.shape) / math.sqrt(INERTIA)
+    cfg = base_config(system__n_particles=500, system__volume_fraction=0.45, shear__rate=0.0, run__steps=1,
+                      run__integrator="implicit", run__timestep=dt, run__dt_max=max(dt, 1e-3),
+                      run__adaptive=adaptive, run__implicit_exact_kT=exact)
+    eng = NativeEngine(cfg, threads=1)  # many small parallel regions per step: one thread is faster at N = 500
+    eng.start(st)
+    temps, rots, dts = [], [], []
+    for k in range(steps):
+        eng.step(st)
+        dts.append(eng.dt)
+        if k >= steps // 5 and k % 10 == 0:
+            v = st.velocities - st.velocities.mean(axis=0)
+            temps.append((v**2).sum() / (3 * st.n - 3))
+            rots.append(INERTIA * (st.omegas**2).sum() / (3 * st.n))
+    return np.mean(temps), np.mean(rots), np.mean(dts)
+
+
+def test_rest_samples_kT_with_exact_noise_and_predicted_cooling_without():
+    """At γ̇ = 0 and a fixed Δt = 2e-3 (100× the explicit step): with ``implicit_exact_kT`` T = T_rot = 1 ± 0.03;
+    with the plain noise both are below kT (stiff modes sample kT/(1 + λΔt/2)), as the docstring states."""
+    t, tr, _ = rest_temperatures(True, 2e-3)
+    assert t == pytest.approx(1.0, abs=0.03)
+    assert tr == pytest.approx(1.0, abs=0.03)
+    tp, trp, _ = rest_temperatures(False, 2e-3)
+    assert tp < 0.97 and trp < 0.97
+    assert tp > 0.5 and trp > 0.5
+
+
+def test_rest_adaptive_plain_noise_samples_kT():
+    """The default (plain noise, adaptive Δt ≤ dt_max = 1e-3) at rest: T, T_rot = 1 within 4 %."""
+    t, tr, mean_dt = rest_temperatures(False, 1e-4, steps=2500, adaptive=True)
+    assert mean_dt > 1e-4  # the step grew (explicit: 2e-5)
+    assert t == pytest.approx(1.0, abs=0.04)
+    assert tr == pytest.approx(1.0, abs=0.04)
+
+
+def test_adaptive_step_strain_thermo_and_exact_resume(tmp_path, monkeypatch):
+    st = dense_state(500, 0.5, seed=13, rate=10.0)
+    st.omegas[:] = [0.0, 5.0, 0.0]
+    cfg = base_config(system__n_particles=500, system__volume_fraction=0.5, shear__rate=10.0, run__steps=300,
+                      run__integrator="implicit", run__timestep=2e-5, run__sample_every=10,
+                      run__trajectory_every=100, run__checkpoint_every=150, run__threads=1)
+    full = simulation.run(cfg, tmp_path / "full", st, progress=False, prepare_log=lambda m: None)
+    t = read_thermo(tmp_path / "full" / "thermo.csv")
+    for col in ("dt", "cg_iterations", "cg_residual"):
+        assert col in t
+    assert np.all(t["cg_residual"] <= cfg.run.cg_tolerance)
+    assert t["dt"].max() > 2e-5 and np.unique(t["dt"]).size > 3  # it adapts
+    assert np.all((t["dt"] >= cfg.run.dt_min) & (t["dt"] <= cfg.run.dt_max))
+    np.testing.assert_allclose(np.diff(t["time"]) * 10.0, np.diff(t["strain"]), rtol=1e-9)
+    assert full.strain == pytest.approx(10.0 * full.time, rel=1e-12)
+
+    class Killed(Exception):
+        pass
+
+    original = simulation.RunObserver.on_sample
+
+    def dying(self, state, row):
+        original(self, state, row)
+        if state.step == 230:
+            raise Killed
+
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
+    with pytest.raises(Killed):
+        simulation.run(cfg, tmp_path / "part", st, progress=False, prepare_log=lambda m: None)
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
+    resumed = simulation.run(cfg, tmp_path / "part", progress=False, prepare_log=lambda m: None)
+    np.testing.assert_array_equal(resumed.positions, full.positions)
+    np.testing.assert_array_equal(resumed.velocities, full.velocities)
+    assert resumed.strain == full.strain
+    b = read_thermo(tmp_path / "part" / "thermo.csv")
+    np.testing.assert_array_equal(t["dt"], b["dt"])
+    np.testing.assert_array_equal(t["sigma_xz"], b["sigma_xz"])
+
+
+def test_config_validation():
+    with pytest.raises(ConfigError, match="run.integrator"):
+        base_config(run__integrator="euler")
+    with pytest.raises(ConfigError, match="model.friction"):
+        base_config(run__integrator="implicit", model__friction=True)
+    with pytest.raises(ConfigError, match="run.timestep"):
+        base_config(run__integrator="implicit", run__timestep=5e-3, run__dt_max=1e-3)
+    with pytest.raises(ConfigError, match="run.cg_tolerance"):
+        base_config(run__integrator="implicit", run__cg_tolerance=0.0)
+    with pytest.raises(ConfigError, match="run.dt_min"):
+        base_config(run__integrator="implicit", run__dt_min=1e-2, run__dt_max=1e-3)
+    base_config(run__integrator="implicit", run__timestep=5e-3, run__dt_max=1e-3, run__adaptive=False)
+
+
+# ---------------------------------------------------------------------------- long comparisons with Verlet
+def _mean_and_error(x, blocks=8):
+    x = np.asarray(x)
+    b = np.array_split(x, blocks)
+    means = np.array([v.mean() for v in b])
+    return x.mean(), means.std(ddof=1) / math.sqrt(blocks)
+
+
+@pytest.fixture(scope="module")
+def prepared_045():
+    from densesusp.protocol import prepare
+
+    cfg = base_config(system__n_particles=500, system__volume_fraction=0.45)
+    state, report = prepare(cfg, None, log=lambda m: None, progress=False)
+    assert report["amorphous"]
+    return state
+
+
+@pytest.mark.slow
+def test_rest_pressure_matches_verlet(prepared_045):
+    """Same prepared state at rest: pressure (and T) of the implicit run and the explicit run agree."""
+    results = {}
+    for integ, steps, dt in (("verlet", 40000, 1e-4), ("implicit", 8000, 1e-4)):
+        cfg = base_config(system__n_particles=500, system__volume_fraction=0.45, shear__rate=0.0, run__steps=1,
+                          run__integrator=integ, run__timestep=dt)
+        st = prepared_045.copy()
+        eng = NativeEngine(cfg, threads=2)
+        eng.start(st)
+        p, t = [], []
+        for k in range(steps):
+            want = k > steps // 5 and k % 10 == 0
+            eng.step(st, want_virial=want)
+            if want:
+                row = eng.observables(st)
+                p.append(row["pressure"] - row["pressure_brownian"])  # the Brownian virial: zero mean, ∝ 1/Δt noise
+                t.append(row["temperature"])
+        results[integ] = (_mean_and_error(p), np.mean(t))
+    (pe, se), te = results["verlet"]
+    (pi, si), ti = results["implicit"]
+    assert abs(pi - pe) < 3 * math.hypot(se, si) + 0.02 * abs(pe), results
+    assert abs(ti - 1) < 0.04 and abs(te - 1) < 0.03
+
+
+@pytest.mark.slow
+def test_sheared_viscosity_matches_verlet():
+    """γ̇ = 10, φ = 0.54, N = 500 from the same sheared start: η of the two integrators within combined error."""
+    st0 = dense_state(500, 0.54, seed=21, rate=10.0)
+    st0.omegas[:] = [0.0, 5.0, 0.0]
+    # shear it first (explicit) to a sheared liquid, then compare over the same strain window
+    cfg = base_config(system__n_particles=500, shear__rate=10.0, run__steps=1, run__timestep=2e-5)
+    eng = NativeEngine(cfg, threads=2)
+    eng.start(st0)
+    while st0.strain < 0.5:
+        eng.step(st0)
+    out = {}
+    for integ in ("verlet", "implicit"):
+        cfg = base_config(system__n_particles=500, shear__rate=10.0, run__steps=1, run__timestep=2e-5,
+                          run__integrator=integ)
+        st = st0.copy()
+        st.step = 0
+        eng = NativeEngine(cfg, threads=2)
+        eng.start(st)
+        eta, k = [], 0
+        s0 = st.strain
+        while st.strain < s0 + 3.0:
+            want = k % 10 == 0
+            eng.step(st, want_virial=want)
+            if want and st.strain > s0 + 0.5:
+                eta.append(eng.observables(st)["viscosity"])
+            k += 1
+        out[integ] = _mean_and_error(eta)
+    (ee, se), (ei, si) = out["verlet"], out["implicit"]
+    assert abs(ee - ei) < 3 * math.hypot(se, si), out
