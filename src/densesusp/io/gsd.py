@@ -50,7 +50,7 @@ def make_frame(state: State, rate: float, particle: dict | None = None, contacts
         frame.bonds.types = ["contact"]
         frame.bonds.typeid = np.zeros(frame.bonds.N, dtype=np.uint32)
         frame.bonds.group = np.asarray(contacts["pairs"], dtype=np.uint32)
-        for key in ("normal_force", "tangential_force", "sliding", "overlap"):
+        for key in ("normal_force", "tangential_force", "sliding", "overlap", "spring"):
             if key in contacts:
                 log[f"bonds/{PREFIX}/{key}"] = np.asarray(contacts[key], dtype=np.float64)
     frame.log = log
@@ -100,7 +100,13 @@ def state_from_frame(frame) -> State:
     time = float(log[f"{PREFIX}/time"][0]) if f"{PREFIX}/time" in log else 0.0
     seed = int(log[f"{PREFIX}/seed"][0]) if f"{PREFIX}/seed" in log else 1
     rate = float(log[f"{PREFIX}/shear_rate"][0]) if f"{PREFIX}/shear_rate" in log else 0.0
+    pairs, springs = np.zeros((0, 2), dtype=np.int64), np.zeros((0, 3))
+    nb = int(getattr(frame.bonds, "N", 0) or 0)
+    if nb and f"bonds/{PREFIX}/spring" in log:  # the contact history of a friction run (exact restarts)
+        pairs = np.array(frame.bonds.group, dtype=np.int64).reshape(nb, 2)
+        springs = np.array(log[f"bonds/{PREFIX}/spring"], dtype=np.float64).reshape(nb, 3)
     return State(pos, vel.reshape(n, 3), omg.reshape(n, 3), box, int(frame.configuration.step), time, seed,
+                 pairs, springs,
                  shear_rate=rate)
 
 

@@ -10,6 +10,12 @@ Stress (shared/MODEL.md, Observables), per law and total, at sample steps:
     σ = (1/V) [ Σ_pairs ½ d ⊗ F  (per law)  − Σ_i m v' ⊗ v' + N S ],   v' = v − u∞(r)
 
 with the pair virial from the force evaluation of the step and the kinetic part from v^{n+1}.
+
+Friction (``model.friction``, shared/MODEL.md Forces 5): the Yukawa repulsion is replaced by Hookean contacts with a
+tangential spring per contact (``forces.contact``). The springs live per Verlet-list slot while stepping, are remapped
+by (i, j) at every list rebuild, and are copied into ``State.contact_pairs`` / ``State.contact_springs`` at frames,
+checkpoints and the end of ``run`` (:meth:`NativeEngine.store_contacts`); ``start`` takes them from the state.
+``ForceSettings.repulsion`` switches whichever steric law the model uses.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import numpy as np
 
 from ...config import RunConfig
 from ...state import State
+from .forces import contact as contactmod
 from .forces import pair as pairmod
 from .forces.drag import one_body_and_reduce, stresslet
 from .integrate import kick, kick_drift
@@ -43,7 +50,7 @@ class ForceSettings:
 
     lubrication: bool = True
     brownian: bool = True
-    repulsion: bool = True
+    repulsion: bool = True  # the steric law: Yukawa, or the frictional contact when model.friction is on
     drag: bool = True
 
 
@@ -75,6 +82,12 @@ class NativeEngine:
         p[pairmod.P_R_YUK] = m.yukawa_cutoff
         p[pairmod.P_LUB] = float(self.settings.lubrication)
         p[pairmod.P_REP] = float(self.settings.repulsion)
+        self.friction = bool(m.friction)
+        p[pairmod.P_FRIC] = float(self.friction)
+        p[pairmod.P_K] = config.contact_stiffness
+        p[pairmod.P_MU] = m.friction_coefficient
+        self._slots = None  # (row_start, neighbors, springs, flags, overlaps): the history per slot of that list
+        self._pending_contacts = None  # (pairs, springs) from a state, scattered into the next list built
         self._n = -1
         self.last_virial = None
         self.last_particle_virial = None
@@ -109,8 +122,11 @@ class NativeEngine:
 
     # ------------------------------------------------------------------ forces
     def compute_forces(self, state: State, step: int, want_virial: bool = False,
-                       want_particle: bool = False) -> None:
-        """Forces and torques at the state's positions and velocities with the Brownian draw of ``step``."""
+                       want_particle: bool = False, update_history: bool = True) -> None:
+        """Forces and torques at the state's positions and velocities with the Brownian draw of ``step``.
+
+        With friction the contact springs are advanced by Δv_t Δt unless ``update_history`` is false.
+        """
         self._allocate(state.n)
         self._update_params()
         box = state.box
@@ -125,7 +141,8 @@ class NativeEngine:
         t0 = _time.perf_counter()
         pairmod.pair_forces(state.positions, state.velocities, state.omegas, self.verlet.row_start,
                             self.verlet.neighbors, box.lx, box.ly, box.lz, box.shift, self.params, state.seed, step,
-                            self.force_buf, self.torque_buf, want_virial, self.virial_buf, want_particle, pbuf)
+                            self.force_buf, self.torque_buf, want_virial, self.virial_buf, want_particle, pbuf,
+                            *self._slot_arrays(), update_history)
         one_body_and_reduce(state.positions, state.velocities, state.omegas, self.force_buf, self.torque_buf,
                             self.force, self.torque, self.config.model.solvent_viscosity, RADIUS, self.rate,
                             self.kT, self.dt, state.seed, step, self.settings.drag,
@@ -137,8 +154,44 @@ class NativeEngine:
             self.last_particle_virial = pbuf.sum(axis=0).reshape(state.n, pairmod.N_FORCE_LAWS, 3, 3)
 
     def rebuild(self, state: State) -> None:
+        if self.friction:
+            pairs, springs = self._contact_history()
         self.verlet.build(state.positions, state.box)
         self.disp[:] = 0.0
+        if self.friction:
+            rs, nb = self.verlet.row_start, self.verlet.neighbors
+            self._slots = (rs, nb, *contactmod.unpack(rs, nb, pairs, springs))
+            self._pending_contacts = None
+
+    # ------------------------------------------------------------------ contact history
+    def _slot_arrays(self):
+        return self._slots[2:] if self.friction else (None, None, None)
+
+    def _contact_history(self):
+        """(pairs, springs) of the current history, sorted by (i, j)."""
+        if self._pending_contacts is not None:
+            return self._pending_contacts
+        if self._slots is None:
+            return np.zeros((0, 2), dtype=np.int64), np.zeros((0, 3))
+        return contactmod.pack(*self._slots)[:2]
+
+    def contacts(self) -> dict:
+        """The contact network of the last force evaluation (friction): ``pairs`` (i < j, sorted), ``normal_force``
+        (k δ), ``tangential_force`` (F_t on i, (M, 3)), ``sliding`` (0/1) and ``overlap`` (δ in d)."""
+        if not self.friction or self._slots is None:
+            pairs = np.zeros((0, 2), dtype=np.int64)
+            return {"pairs": pairs, "normal_force": np.zeros(0), "tangential_force": np.zeros((0, 3)),
+                    "sliding": np.zeros(0), "overlap": np.zeros(0)}
+        pairs, springs, overlap, sliding = contactmod.pack(*self._slots)
+        k = self.params[pairmod.P_K]
+        return {"pairs": pairs, "normal_force": k * overlap, "tangential_force": k * springs,
+                "sliding": sliding.astype(np.float64), "overlap": overlap, "spring": springs}
+
+    def store_contacts(self, state: State) -> None:
+        """Copy the contact history into ``state.contact_pairs`` / ``state.contact_springs`` (friction runs)."""
+        if self.friction:
+            pairs, springs = self._contact_history()
+            state.contact_pairs, state.contact_springs = pairs.copy(), springs.copy()
 
     # ------------------------------------------------------------------ stepping
     def step(self, state: State, want_virial: bool = False, want_particle: bool = False) -> None:
@@ -180,11 +233,18 @@ class NativeEngine:
             if want_sample:
                 observer.on_sample(state, self.observables(state))
             if want_frame:
-                observer.on_frame(state, particle_stress(state, self.last_particle_virial,
-                                                         self.config.model.solvent_viscosity, self.rate))
+                particle = particle_stress(state, self.last_particle_virial, self.config.model.solvent_viscosity,
+                                           self.rate)
+                if self.friction:
+                    self.store_contacts(state)
+                    observer.on_frame(state, particle, self.contacts())
+                else:
+                    observer.on_frame(state, particle)
             if nxt % ce == 0 or nxt == end:
+                self.store_contacts(state)
                 observer.on_checkpoint(state, self.saved_forces())
                 self.verlet.invalidate()
+        self.store_contacts(state)
         return state
 
     def start(self, state: State, forces: dict | None = None) -> None:
@@ -192,12 +252,16 @@ class NativeEngine:
         self._allocate(state.n)
         self.verlet.invalidate()
         self.disp[:] = 0.0
+        if self.friction:  # the history comes from the state (scattered into the slots at the next list build)
+            self._pending_contacts = (state.contact_pairs.copy(), state.contact_springs.copy())
+            self._slots = None
         state.shear_rate = self.rate
         if forces is not None and "force" in forces and forces["force"].shape == (state.n, 3):
             self.force[:] = forces["force"]
             self.torque[:] = forces["torque"]
         else:
-            self.compute_forces(state, state.step)
+            # the state's springs already hold the increment of its step (LAMMPS: no update at a run's first call)
+            self.compute_forces(state, state.step, update_history=False)
         if self._implicit is not None:
             self._implicit.start(state, forces)
 
@@ -237,7 +301,17 @@ class NativeEngine:
         row = measure(state, self.last_virial, self.config.model.solvent_viscosity, self.rate)
         if self._implicit is not None:
             row.update(self._implicit.thermo())
+        if self.friction:
+            row.update(self.contact_observables())
         return row
+
+    def contact_observables(self) -> dict:
+        """``contacts`` (pairs with r < d), ``sliding_fraction``, ``max_overlap``, ``mean_overlap`` (δ in d)."""
+        if self._slots is None:
+            return {"contacts": 0, "sliding_fraction": 0.0, "max_overlap": 0.0, "mean_overlap": 0.0}
+        m, ns, mx, tot = contactmod.contact_statistics(self._slots[3], self._slots[4])
+        return {"contacts": int(m), "sliding_fraction": ns / m if m else 0.0, "max_overlap": float(mx),
+                "mean_overlap": tot / m if m else 0.0}
 
 
 def measure(state: State, pair_virial: np.ndarray, eta0: float, rate: float) -> dict:

@@ -1,9 +1,10 @@
-"""The fused pair pass: lubrication, pair Brownian forces and Yukawa repulsion over the half Verlet list.
+"""The fused pair pass: lubrication, pair Brownian forces and the steric law over the half Verlet list.
 
-One loop over the pairs evaluates every pair law (``lubrication``, ``brownian``, ``yukawa``) so the geometry is
-computed once. Threads work on contiguous row blocks ("chunks"); each chunk accumulates into its own force
-buffer, so Newton's third law is applied without atomics and the result does not depend on thread scheduling.
-The chunk count is fixed (``N_CHUNKS``), so results are also independent of the thread count.
+One loop over the pairs evaluates every pair law (``lubrication``, ``brownian``, and ``yukawa`` repulsion or, with
+friction, the Hookean ``contact`` with tangential history) so the geometry is computed once. Threads work on
+contiguous row blocks ("chunks"); each chunk accumulates into its own force buffer, so Newton's third law is
+applied without atomics and the result does not depend on thread scheduling. The chunk count is fixed
+(``N_CHUNKS``), so results are also independent of the thread count.
 
 Pair virial (shared/MODEL.md, Observables): with d = r_j − r_i and F the force on i from j, each of i and j gets
 ``½ d_α F_β`` (= −½ r^ij_α F^ij_β, LAMMPS's order), accumulated per force law.
@@ -16,6 +17,7 @@ from numba import njit, prange
 
 from ..neighbors import minimum_image
 from .brownian import brownian_pair
+from .contact import contact_pair
 from .lubrication import lubrication_pair, resistances
 from .yukawa import yukawa_magnitude
 
@@ -24,7 +26,8 @@ N_CHUNKS = 8
 # parameter vector layout
 P_A, P_ETA0, P_KT, P_DT, P_XI_IN, P_R_LUB, P_YUK_A, P_YUK_KAPPA, P_R_YUK, P_RATE = range(10)
 P_LUB, P_BROWN, P_REP = 10, 11, 12
-N_PARAMS = 13
+P_FRIC, P_K, P_MU = 13, 14, 15  # friction on (contacts replace Yukawa), contact stiffness k, coefficient μ
+N_PARAMS = 16
 
 # force laws in the stress split
 F_LUB, F_BROWN, F_REP, F_CONTACT, F_FRICTION = range(5)
@@ -46,12 +49,33 @@ def _tally(buf, law, dx, dy, dz, fx, fy, fz, weight):
     buf[b + 8] += weight * dz * fz
 
 
-@njit(parallel=True, cache=True)
+_NO_SPRINGS = np.zeros((1, 3))
+_NO_FLAGS = np.zeros(1, dtype=np.uint8)
+_NO_OVERLAPS = np.zeros(1)
+
+
 def pair_forces(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
-                force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf):
+                force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
+                springs=None, flags=None, overlaps=None, update_history=True):
     """Accumulate pair forces/torques into ``force_buf[c]``, ``torque_buf[c]`` (c = chunk) and, when asked, the
     global virial per law ``virial_buf[c, law*9 + αβ]`` and the per-particle virial ``particle_buf[c, i, law*9+αβ]``.
+
+    With friction (``params[P_FRIC]``) the per-slot contact history ``springs`` (n_slots, 3), ``flags`` and
+    ``overlaps`` (n_slots) of :mod:`.contact` are read and updated (the increment only if ``update_history``).
     """
+    if params[P_FRIC] != 0.0:
+        if springs is None or len(springs) < len(neighbors):
+            raise ValueError("friction needs per-slot springs, flags and overlaps for the neighbour list")
+    else:
+        springs, flags, overlaps = _NO_SPRINGS, _NO_FLAGS, _NO_OVERLAPS
+    _pair_kernel(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, seed, step, force_buf, torque_buf,
+                 want_virial, virial_buf, want_particle, particle_buf, springs, flags, overlaps, update_history)
+
+
+@njit(parallel=True, cache=True)
+def _pair_kernel(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
+                 force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
+                 springs, flags, overlaps, update_history):
     n = pos.shape[0]
     nchunk = force_buf.shape[0]
     a = params[P_A]
@@ -66,12 +90,19 @@ def pair_forces(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, 
     rate = params[P_RATE]
     use_lub = params[P_LUB] != 0.0
     use_brown = params[P_BROWN] != 0.0 and kT > 0.0
-    use_rep = params[P_REP] != 0.0
+    use_fric = params[P_FRIC] != 0.0 and params[P_REP] != 0.0
+    use_rep = params[P_REP] != 0.0 and not use_fric
+    k_c = params[P_K]
+    mu = params[P_MU]
+    r_c = 2.0 * a
+    rc2 = r_c * r_c
     rmax = 0.0
     if use_lub:
         rmax = r_lub
     if use_rep and r_yuk > rmax:
         rmax = r_yuk
+    if use_fric and r_c > rmax:
+        rmax = r_c
     rmax2 = rmax * rmax
     noise = 2.0 * kT / dt
     vrate = rate * lz
@@ -94,6 +125,11 @@ def pair_forces(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, 
                 dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
                                               pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
                 r2 = dx * dx + dy * dy + dz * dz
+                if use_fric and r2 >= rc2 and flags[q] != 0:  # the contact opened: the history is gone
+                    springs[q, 0] = 0.0
+                    springs[q, 1] = 0.0
+                    springs[q, 2] = 0.0
+                    flags[q] = 0
                 if r2 >= rmax2:
                     continue
                 r = math.sqrt(r2)
@@ -165,6 +201,35 @@ def pair_forces(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, 
                     if want_particle:
                         _tally(pb[i], F_REP, dx, dy, dz, rfx, rfy, rfz, 0.5)
                         _tally(pb[j], F_REP, dx, dy, dz, rfx, rfy, rfz, 0.5)
+                if use_fric and r < r_c:
+                    delta = r_c - r
+                    cnx, cny, cnz, ctx, cty, ctz, slide = contact_pair(
+                        nx, ny, nz, delta, vel[j, 0] - vel[i, 0] - k * vrate, vel[j, 1] - vel[i, 1],
+                        vel[j, 2] - vel[i, 2], omg[i, 0] + omg[j, 0], omg[i, 1] + omg[j, 1], omg[i, 2] + omg[j, 2],
+                        a, k_c, mu, dt, springs, q, update_history)
+                    flags[q] = 3 if slide else 1
+                    overlaps[q] = delta
+                    fx += cnx + ctx
+                    fy += cny + cty
+                    fz += cnz + ctz
+                    # a n × F_t on both spheres
+                    cqx = a * (ny * ctz - nz * cty)
+                    cqy = a * (nz * ctx - nx * ctz)
+                    cqz = a * (nx * cty - ny * ctx)
+                    tix += cqx
+                    tiy += cqy
+                    tiz += cqz
+                    tjx += cqx
+                    tjy += cqy
+                    tjz += cqz
+                    if want_virial:
+                        _tally(vb, F_CONTACT, dx, dy, dz, cnx, cny, cnz, 1.0)
+                        _tally(vb, F_FRICTION, dx, dy, dz, ctx, cty, ctz, 1.0)
+                    if want_particle:
+                        _tally(pb[i], F_CONTACT, dx, dy, dz, cnx, cny, cnz, 0.5)
+                        _tally(pb[j], F_CONTACT, dx, dy, dz, cnx, cny, cnz, 0.5)
+                        _tally(pb[i], F_FRICTION, dx, dy, dz, ctx, cty, ctz, 0.5)
+                        _tally(pb[j], F_FRICTION, dx, dy, dz, ctx, cty, ctz, 0.5)
                 fb[i, 0] += fx
                 fb[i, 1] += fy
                 fb[i, 2] += fz
