@@ -303,9 +303,11 @@ def test_statistics_match_native():
         assert abs(m1 - m2) < 4.0 * math.hypot(e1, e2) + 1e-3 * abs(m1), (q, m1, e1, m2, e2)
 
 
-def test_run_directory_through_simulation(tmp_path):
+@pytest.mark.parametrize("relative", [False, True])
+def test_run_directory_through_simulation(tmp_path, monkeypatch, relative):
     """simulation.run with run.engine = "lammps": thermo.csv, trajectory.gsd (with per-particle stress) and a
-    checkpoint the run can be read back from; the deck stays in <run dir>/lammps/."""
+    checkpoint the run can be read back from; the deck stays in <run dir>/lammps/. A relative run directory
+    works too (the in-process run changes into the deck's directory)."""
     from densesusp.io.gsd import read_state
     from densesusp.io.thermo import read_thermo
     from densesusp.simulation import run
@@ -313,7 +315,9 @@ def test_run_directory_through_simulation(tmp_path):
     cfg = config(n=256, phi=0.45, run__engine="lammps", run__steps=200, run__sample_every=20,
                  run__trajectory_every=100, run__checkpoint_every=100, run__progress=False)
     st = sheared_state(n=256, phi=0.45)
-    final = run(cfg, tmp_path, from_state=st, prepare_log=lambda *a: None)
+    if relative:
+        monkeypatch.chdir(tmp_path)
+    final = run(cfg, "." if relative else tmp_path, from_state=st, prepare_log=lambda *a: None)
     assert final.step == 200
     thermo = read_thermo(tmp_path / "thermo.csv")
     assert list(thermo["step"]) == list(range(20, 201, 20))

@@ -124,7 +124,7 @@ def run(config: RunConfig, out_dir: str | Path, from_state: str | Path | State |
 
     Without ``from_state`` the amorphous start is prepared first (:func:`densesusp.protocol.prepare`).
     """
-    out = Path(out_dir)
+    out = Path(out_dir).resolve()  # absolute: an engine may change directory while it runs
     out.mkdir(parents=True, exist_ok=True)
     progress = config.run.progress if progress is None else progress
     checkpoint = out / CHECKPOINT

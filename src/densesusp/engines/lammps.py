@@ -421,6 +421,7 @@ class LammpsEngine:
         else:
             tmp = tempfile.TemporaryDirectory(prefix="densesusp-lmp-")
             workdir = Path(tmp.name)
+        workdir = workdir.resolve()  # the in-process run chdirs into it: relative paths would break
         workdir.mkdir(parents=True, exist_ok=True)
         for old in glob.glob(str(workdir / "*.dump")) + [str(workdir / THERMO)]:
             if os.path.exists(old):
