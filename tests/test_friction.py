@@ -514,3 +514,25 @@ def test_frictional_resume_gives_identical_trajectory(tmp_path, prepared_054, mo
     np.testing.assert_array_equal(a["step"], b["step"])
     for col in ("sigma_xz", "sigma_xz_friction", "contacts", "max_overlap"):
         np.testing.assert_array_equal(a[col], b[col])
+
+
+def test_friction_is_thread_count_independent():
+    st = overlapped_state()
+    out = []
+    for threads in (1, 2):
+        eng = loaded_engine(st.copy(), steps=5, lubrication=True, rate=1.0, threads=threads)
+        out.append((eng.force.copy(), eng.torque.copy(), eng.contacts()["spring"].copy(), eng.last_virial.copy()))
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_frictionless_run_drops_an_old_history(tmp_path, prepared_054):
+    """Switching friction off: no Yukawa-free contacts linger, and the state's history is cleared at the end."""
+    from densesusp import simulation
+
+    st = prepared_054.copy()
+    st.contact_pairs = np.array([[0, 1]])
+    st.contact_springs = np.array([[1e-3, 0.0, 0.0]])
+    cfg = friction_run_config(model__friction=False, shear__strain=0.002)
+    final = simulation.run(cfg, tmp_path / "r", st, progress=False, prepare_log=lambda m: None)
+    assert len(final.contact_pairs) == 0 and len(final.contact_springs) == 0

@@ -188,10 +188,13 @@ class NativeEngine:
                 "sliding": sliding.astype(np.float64), "overlap": overlap, "spring": springs}
 
     def store_contacts(self, state: State) -> None:
-        """Copy the contact history into ``state.contact_pairs`` / ``state.contact_springs`` (friction runs)."""
+        """Copy the contact history into ``state.contact_pairs`` / ``state.contact_springs``; a frictionless run
+        leaves none (a history from an earlier frictional run does not survive it)."""
         if self.friction:
             pairs, springs = self._contact_history()
             state.contact_pairs, state.contact_springs = pairs.copy(), springs.copy()
+        elif len(state.contact_pairs):
+            state.contact_pairs, state.contact_springs = np.zeros((0, 2), dtype=np.int64), np.zeros((0, 3))
 
     # ------------------------------------------------------------------ stepping
     def step(self, state: State, want_virial: bool = False, want_particle: bool = False) -> None:
