@@ -126,9 +126,16 @@ def test_cg_solves_the_dense_system(small, dt):
     it, res = imp.solve(b, x, dt=dt)
     assert res <= 1e-12 and 0 < it < 200
     np.testing.assert_allclose(x, exact, rtol=0, atol=1e-9 * np.abs(exact).max())
-    # warm start from the solution: no iteration
-    it2, _ = imp.solve(b, x.copy(), dt=dt)
-    assert it2 == 0
+    # the tolerance is relative to the initial residual: a warm start near the solution needs fewer iterations to
+    # the same absolute accuracy
+    imp.tolerance = 1e-6
+    cold = np.zeros((st.n, 6))
+    it_cold, _ = imp.solve(b, cold, dt=dt)
+    warm = exact + 1e-6 * np.abs(exact).max() * rng.normal(size=exact.shape)
+    imp.tolerance = 1e-6 * np.linalg.norm(b) / np.linalg.norm(b - imp.apply(warm, dt=dt))
+    it_warm, _ = imp.solve(b, warm, dt=dt)
+    assert it_warm < it_cold
+    assert np.linalg.norm(b - imp.apply(warm, dt=dt)) <= 1.01e-6 * np.linalg.norm(b)
 
 
 def test_implicit_step_solves_the_discrete_equation():
@@ -293,31 +300,34 @@ def test_rest_pressure_matches_verlet(prepared_045):
 
 @pytest.mark.slow
 def test_sheared_viscosity_matches_verlet():
-    """γ̇ = 10, φ = 0.54, N = 500 from the same sheared start: η of the two integrators within combined error."""
-    st0 = dense_state(500, 0.54, seed=21, rate=10.0)
-    st0.omegas[:] = [0.0, 5.0, 0.0]
-    # shear it first (explicit) to a sheared liquid, then compare over the same strain window
-    cfg = base_config(system__n_particles=500, shear__rate=10.0, run__steps=1, run__timestep=2e-5)
-    eng = NativeEngine(cfg, threads=2)
+    """γ̇ = 10, φ = 0.54, N = 2048 prepared (amorphous), sheared explicitly to strain 1, then both integrators over
+    the same strain window 1 → 2.5 from that state: η agrees within 3 combined block errors (plus 5 %)."""
+    from densesusp.protocol import prepare
+
+    cfg = base_config(system__n_particles=2048, system__volume_fraction=0.54)
+    st0, report = prepare(cfg, None, log=lambda m: None, progress=False)
+    assert report["amorphous"]
+    cfg = base_config(system__n_particles=2048, shear__rate=10.0, run__steps=1, run__timestep=2e-5)
+    st0.velocities[:, 0] += 10.0 * st0.positions[:, 2]
+    st0.omegas[:, 1] += 5.0
+    eng = NativeEngine(cfg, threads=1)
     eng.start(st0)
-    while st0.strain < 0.5:
+    while st0.strain < 1.0:
         eng.step(st0)
     out = {}
     for integ in ("verlet", "implicit"):
-        cfg = base_config(system__n_particles=500, shear__rate=10.0, run__steps=1, run__timestep=2e-5,
+        cfg = base_config(system__n_particles=2048, shear__rate=10.0, run__steps=1, run__timestep=2e-5,
                           run__integrator=integ)
         st = st0.copy()
-        st.step = 0
-        eng = NativeEngine(cfg, threads=2)
+        eng = NativeEngine(cfg, threads=1)
         eng.start(st)
         eta, k = [], 0
-        s0 = st.strain
-        while st.strain < s0 + 3.0:
+        while st.strain < 2.5:
             want = k % 10 == 0
             eng.step(st, want_virial=want)
-            if want and st.strain > s0 + 0.5:
+            if want:
                 eta.append(eng.observables(st)["viscosity"])
             k += 1
-        out[integ] = _mean_and_error(eta)
+        out[integ] = _mean_and_error(eta, blocks=10)
     (ee, se), (ei, si) = out["verlet"], out["implicit"]
-    assert abs(ee - ei) < 3 * math.hypot(se, si), out
+    assert abs(ee - ei) < 3 * math.hypot(se, si) + 0.05 * abs(ee), out

@@ -132,13 +132,13 @@ class RunSettings:
     skin: float = 0.2
     progress: bool = True
     # integrator = "implicit" (engines/native/implicit.py, docs/implicit.md); timestep is its first Δt
-    cg_tolerance: float = 1e-6  # CG stops at |residual| <= cg_tolerance |rhs|
+    cg_tolerance: float = 1e-4  # CG stops at |residual| <= cg_tolerance |initial residual (warm start)|
     cg_max_iterations: int = 500
     adaptive: bool = True  # adapt Δt in [dt_min, dt_max]; false: fixed Δt = timestep
     dt_min: float = 1e-6
     dt_max: float = 1e-3
-    adapt_fraction: float = 0.1  # largest drift per step, as a fraction of the gap (and of d)
-    adapt_gap_floor: float = 0.0  # gaps below this count as this in the Δt criterion; 0: 1/yukawa_kappa
+    adapt_fraction: float = 0.2  # largest drift per step, as a fraction of the gap (and of d)
+    adapt_gap_floor: float = 0.05  # gaps below this count as this in the Δt criterion (d); 0: h_in
     implicit_exact_kT: bool = False  # add R w to the noise: exact kT at any Δt (see docs/implicit.md)
 
     def validate(self) -> None:
@@ -161,7 +161,7 @@ class RunSettings:
         _check("run.dt_max", self.dt_max, self.dt_max <= 1e-2, "dt_min <= dt_max <= 1e-2")
         _check("run.adapt_fraction", self.adapt_fraction, 0 < self.adapt_fraction <= 0.5, "0 < adapt_fraction <= 0.5")
         _check("run.adapt_gap_floor", self.adapt_gap_floor, 0 <= self.adapt_gap_floor <= 0.5,
-               "0 <= adapt_gap_floor <= 0.5 d (0: 1/model.yukawa_kappa)")
+               "0 <= adapt_gap_floor <= 0.5 d (0: the inner lubrication gap h_in)")
         if self.integrator == "implicit" and self.adaptive:
             _check("run.timestep", self.timestep, self.dt_min <= self.timestep <= self.dt_max,
                    f"dt_min <= timestep <= dt_max ({self.dt_min:g} .. {self.dt_max:g}) with the adaptive implicit step")

@@ -20,7 +20,8 @@ Order of one step n → n+1 (the semi-implicit, "symplectic" Euler scheme of Bal
     1. strain += γ̇ Δt;  x^{n+1} = x^n + Δt U^n;  wrap (a z-face crossing shifts x by ∓γLz and v_x by ∓γ̇Lz)
     2. forces at x^{n+1} with U = 0 (repulsion, Brownian draw of step n+1 at the current Δt, affine terms b)
     3. solve the system above for U^{n+1} by preconditioned conjugate gradients (6×6 block-Jacobi: each
-       particle's diagonal block of M/Δt + R inverted), warm-started from U^n, to ‖r‖ ≤ cg_tolerance ‖rhs‖
+       particle's diagonal block of M/Δt + R inverted), warm-started from U^n, to ‖r‖ ≤ cg_tolerance ‖r₀‖
+       (r₀ = rhs − A U^n: the net force at the old velocities)
     4. on sample steps, the forces again at (x^{n+1}, U^{n+1}) with the same Brownian draw: the virial (stress
        split by force) of exactly the forces applied in the step; the kinetic stress and temperatures use U^{n+1}
     5. choose Δt for the next step from U^{n+1} (below)
@@ -45,17 +46,20 @@ lubricated pair (Lees–Edwards jump included) and v' = v − u∞ the peculiar 
     rate = max( max_pairs |Δu_n| / max(h, h_floor),  max_i |v'_i| / d )
     Δt_next = clip( min(grow Δt, adapt_fraction / rate), dt_min, dt_max ),   grow = 1.1
 
-so that the next drift moves no pair by more than ``adapt_fraction`` of its gap (nor any particle by more than
-that fraction of d, relative to the affine flow); Δt shrinks at once and grows by at most 10 % a step. The gap
-floor h_floor (``adapt_gap_floor``, default the Yukawa length 1/κ = 0.01 d, h_in without repulsion) is needed
-because the Brownian relative displacement of a squeeze mode per step is ≈ sqrt(4 kT Δt / a_sq(h)) ∝ sqrt(h Δt):
-"a fraction f of the gap itself" would force Δt < f² h a_sq h / (4 kT) → 0 for the closest pairs, below the
-explicit step. 1/κ is the length on which the explicit repulsion changes; below it the squeeze keeps the drift
-bounded and the repulsion stiffness k = Aκe^(−κh) stays below a_sq/Δt for the steps that occur. The
-strain advances by γ̇Δt with the Δt actually used; the current Δt travels in checkpoints (``saved_forces()``)
-so a resumed run continues bit for bit; thermo rows gain ``dt``, ``cg_iterations`` and ``cg_residual``.
+so that the next drift moves no pair by more than ``adapt_fraction`` (default 0.2) of its gap (nor any particle
+by more than that fraction of d, relative to the affine flow); Δt shrinks at once and grows by at most 10 % a
+step. Gaps below h_floor (``adapt_gap_floor``, default 0.05 d; 0 selects h_in) count as h_floor. The floor is
+needed: the Brownian relative displacement of a squeeze mode per step is ≈ sqrt(4 kT Δt / a_sq(h)) ∝ sqrt(h Δt),
+so "a fraction f of the gap itself" would force Δt ≲ f² h a_sq(h)/(4kT) → 0 for the closest pairs, below the
+explicit step; and under shear at γ̇ = 10 (kinetic T ≈ 11) pairs at h < 0.01 d approach at up to ≈ 15 d/τ, which
+with the floor at the Yukawa length 1/κ = 0.01 d holds Δt at ≈ 7e-5. Inside the floor the squeeze (implicit)
+bounds the approach and the explicit repulsion, stiffness Aκe^(−κh), stays below a_sq(h)/Δt. The defaults are
+measured, not derived: docs/implicit.md gives η at γ̇ = 10 against Verlet for floors 0.01–0.05 and f = 0.1–0.3.
+The strain advances by γ̇Δt with the Δt actually used; the current Δt travels in checkpoints (``saved_forces()``)
+so a resumed run continues bit for bit (``run.steps`` / strain ÷ (γ̇ timestep) still count steps, so with the
+adaptive step a run covers a different strain than shear.strain: set run.steps, or read the strain column); thermo rows gain ``dt``, ``cg_iterations`` and ``cg_residual``.
 
-The resistance action uses a per-step compacted copy of the lubricated pairs of the half Verlet list (unit
+The resistance action uses a per-step copy of the lubricated-pair data of the half Verlet list (unit
 vector, gap, image index, three resistances) and, like ``forces/pair.py``, per-chunk buffers so that Newton's
 third law needs no atomics and the result does not depend on the thread count.
 """
@@ -188,41 +192,29 @@ def matvec(x, y, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r):
                 y[i, d] += buf[c, i, d]
 
 
-@njit(inline="always", cache=True)
-def _add_pair_block(blk, nx, ny, nz, a_sq, a_sh, a_pu, a, sign):
-    """Add a pair's contribution to one particle's 6×6 diagonal block (``sign`` = +1 for i, −1 for j):
-
-        [[ a_sq nn + a_sh P,   −s a a_sh [n]× ],
-         [ s a a_sh [n]×,      (a² a_sh + a_pu) P ]],   P = I − nn,  [n]× w = n × w
-    """
-    nv = (nx, ny, nz)
-    c = a * a_sh * sign
-    rot = a * a * a_sh + a_pu
-    for p in range(3):
-        for q in range(3):
-            nn = nv[p] * nv[q]
-            eye = 1.0 if p == q else 0.0
-            blk[p * 6 + q] += a_sq * nn + a_sh * (eye - nn)
-            blk[(3 + p) * 6 + 3 + q] += rot * (eye - nn)
-    # [n]× = [[0, −nz, ny], [nz, 0, −nx], [−ny, nx, 0]]
-    cx = ((0.0, -nz, ny), (nz, 0.0, -nx), (-ny, nx, 0.0))
-    for p in range(3):
-        for q in range(3):
-            blk[p * 6 + 3 + q] -= c * cx[p][q]
-            blk[(3 + p) * 6 + q] += c * cx[p][q]
+N_BLOCK = 17  # per-particle sums from which its 6×6 diagonal block is built (see block_jacobi)
 
 
 @njit(parallel=True, cache=True)
 def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv_blocks):
-    """Inverse of each particle's 6×6 diagonal block of M/Δt + R (Gauss–Jordan; the blocks are SPD)."""
+    """Inverse of each particle's 6×6 diagonal block of M/Δt + R (Gauss–Jordan; the blocks are SPD).
+
+    A lubricated pair adds to the block of i (s = +1) and of j (s = −1), with P = I − nn and [n]× w = n × w:
+
+        [[ a_sq nn + a_sh P,   −s a a_sh [n]× ],
+         [ s a a_sh [n]×,      (a² a_sh + a_pu) P ]]
+
+    so each particle needs only Σ (a_sq − a_sh) nn, Σ a_sh, Σ c nn, Σ c (c = a² a_sh + a_pu) and Σ s a a_sh n:
+    17 numbers (``blk_buf[chunk, i, :]``), accumulated per chunk as in forces/pair.py.
+    """
     n = inv_blocks.shape[0]
     nchunk = blk_buf.shape[0]
-    for c in prange(nchunk):
-        lo = (c * n) // nchunk
-        hi = ((c + 1) * n) // nchunk
-        bb = blk_buf[c]
+    for ch in prange(nchunk):
+        lo = (ch * n) // nchunk
+        hi = ((ch + 1) * n) // nchunk
+        bb = blk_buf[ch]
         for i in range(lo, n):
-            for d in range(36):
+            for d in range(N_BLOCK):
                 bb[i, d] = 0.0
         for i in range(lo, hi):
             for q in range(row_start[i], row_start[i + 1]):
@@ -230,19 +222,65 @@ def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv
                 if a_sq == 0.0:
                     continue
                 j = neighbors[q]
-                _add_pair_block(bb[i], pn[q, 0], pn[q, 1], pn[q, 2], a_sq, pres[q, 1], pres[q, 2], a, 1.0)
-                _add_pair_block(bb[j], pn[q, 0], pn[q, 1], pn[q, 2], a_sq, pres[q, 1], pres[q, 2], a, -1.0)
+                a_sh = pres[q, 1]
+                rot = a * a * a_sh + pres[q, 2]
+                nx = pn[q, 0]
+                ny = pn[q, 1]
+                nz = pn[q, 2]
+                e = a_sq - a_sh
+                cpl = a * a_sh
+                for t in (i, j):
+                    bb[t, 0] += e * nx * nx
+                    bb[t, 1] += e * nx * ny
+                    bb[t, 2] += e * nx * nz
+                    bb[t, 3] += e * ny * ny
+                    bb[t, 4] += e * ny * nz
+                    bb[t, 5] += e * nz * nz
+                    bb[t, 6] += a_sh
+                    bb[t, 7] += rot * nx * nx
+                    bb[t, 8] += rot * nx * ny
+                    bb[t, 9] += rot * nx * nz
+                    bb[t, 10] += rot * ny * ny
+                    bb[t, 11] += rot * ny * nz
+                    bb[t, 12] += rot * nz * nz
+                    bb[t, 13] += rot
+                bb[i, 14] += cpl * nx
+                bb[i, 15] += cpl * ny
+                bb[i, 16] += cpl * nz
+                bb[j, 14] -= cpl * nx
+                bb[j, 15] -= cpl * ny
+                bb[j, 16] -= cpl * nz
     for i in prange(n):
+        acc = np.zeros(N_BLOCK)
+        for ch in range(nchunk):
+            if (ch * n) // nchunk > i:
+                break
+            for d in range(N_BLOCK):
+                acc[d] += blk_buf[ch, i, d]
         m = np.zeros((6, 12))
+        sym = ((0, 1, 2), (1, 3, 4), (2, 4, 5))
+        for p in range(3):
+            for q in range(3):
+                k = sym[p][q]
+                m[p, q] = acc[k]
+                m[3 + p, 3 + q] = -acc[7 + k]
+            m[p, p] += acc[6] + diag_t
+            m[3 + p, 3 + p] += acc[13] + diag_r
+        cx, cy, cz = acc[14], acc[15], acc[16]
+        # upper right −[c]×, lower left +[c]×, [c]× = [[0, −cz, cy], [cz, 0, −cx], [−cy, cx, 0]]
+        m[0, 4] = cz
+        m[0, 5] = -cy
+        m[1, 3] = -cz
+        m[1, 5] = cx
+        m[2, 3] = cy
+        m[2, 4] = -cx
+        m[3, 1] = -cz
+        m[3, 2] = cy
+        m[4, 0] = cz
+        m[4, 2] = -cx
+        m[5, 0] = -cy
+        m[5, 1] = cx
         for p in range(6):
-            for q in range(6):
-                s = 0.0
-                for c in range(nchunk):
-                    if (c * n) // nchunk > i:
-                        break
-                    s += blk_buf[c, i, p * 6 + q]
-                m[p, q] = s
-            m[p, p] += diag_t if p < 3 else diag_r
             m[p, 6 + p] = 1.0
         for p in range(6):
             piv = 1.0 / m[p, p]
@@ -268,6 +306,76 @@ def apply_blocks(inv_blocks, r, z):
             for q in range(6):
                 s += inv_blocks[i, p, q] * r[i, q]
             z[i, p] = s
+
+
+@njit(parallel=True, cache=True)
+def _dot(x, y):
+    s = 0.0
+    for i in prange(x.shape[0]):
+        for d in range(6):
+            s += x[i, d] * y[i, d]
+    return s
+
+
+@njit(parallel=True, cache=True)
+def _axpy_pair(alpha, p, ap, x, r):
+    """x += α p, r −= α A p; returns ‖r‖²."""
+    s = 0.0
+    for i in prange(x.shape[0]):
+        for d in range(6):
+            x[i, d] += alpha * p[i, d]
+            r[i, d] -= alpha * ap[i, d]
+            s += r[i, d] * r[i, d]
+    return s
+
+
+@njit(parallel=True, cache=True)
+def _precond_dot(inv_blocks, r, z):
+    """z = B⁻¹ r; returns r·z."""
+    s = 0.0
+    for i in prange(r.shape[0]):
+        for p in range(6):
+            t = 0.0
+            for q in range(6):
+                t += inv_blocks[i, p, q] * r[i, q]
+            z[i, p] = t
+            s += r[i, p] * t
+    return s
+
+
+@njit(parallel=True, cache=True)
+def _update_direction(beta, z, p):
+    for i in prange(p.shape[0]):
+        for d in range(6):
+            p[i, d] = z[i, d] + beta * p[i, d]
+
+
+@njit(cache=True)
+def pcg(rhs, x, r, z, p, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r, inv_blocks, tol, max_it):
+    """Block-Jacobi preconditioned CG for (diag + R_pair) x = rhs from the initial x; stops at ‖r‖ ≤ tol ‖r₀‖.
+
+    Returns (iterations, ‖r‖/‖r₀‖); (0, 0) when the initial guess solves the system to round-off.
+    """
+    matvec(x, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
+    r[:, :] = rhs - ap
+    r0 = math.sqrt(_dot(r, r))
+    if r0 <= 1e-14 * math.sqrt(_dot(rhs, rhs)):
+        return 0, 0.0
+    rz = _precond_dot(inv_blocks, r, z)
+    p[:, :] = z
+    it = 0
+    rnorm = r0
+    while it < max_it:
+        it += 1
+        matvec(p, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
+        alpha = rz / _dot(p, ap)
+        rnorm = math.sqrt(_axpy_pair(alpha, p, ap, x, r))
+        if rnorm <= tol * r0 or not math.isfinite(rnorm):
+            break
+        rz_new = _precond_dot(inv_blocks, r, z)
+        _update_direction(rz_new / rz, z, p)
+        rz = rz_new
+    return it, rnorm / r0
 
 
 @njit(parallel=True, cache=True)
@@ -316,8 +424,7 @@ class ImplicitIntegrator:
         self.dt_min = run.dt_min
         self.dt_max = run.dt_max
         self.fraction = run.adapt_fraction
-        m = engine.config.model
-        self.gap_floor = run.adapt_gap_floor or (1.0 / m.yukawa_kappa if engine.settings.repulsion else 0.0)
+        self.gap_floor = run.adapt_gap_floor
         self.exact_kT = run.implicit_exact_kT
         self.dt = engine.dt
         self.cg_iterations = 0
@@ -337,12 +444,12 @@ class ImplicitIntegrator:
     def _allocate(self, n: int) -> None:
         if n != self._n:
             self.buf = np.zeros((N_CHUNKS, n, 6))
-            self.blk_buf = np.zeros((N_CHUNKS, n, 36))
+            self.blk_buf = np.zeros((N_CHUNKS, n, N_BLOCK))
             self.inv_blocks = np.zeros((n, 6, 6))
             self.u = np.zeros((n, 6))
             self.rhs = np.zeros((n, 6))
             self.w = np.zeros((n, 6))
-            self._vecs = [np.zeros((n, 6)) for _ in range(3)]
+            self._vecs = [np.zeros((n, 6)) for _ in range(4)]
             self.zero3 = np.zeros((n, 3))
             self.zero3b = np.zeros((n, 3))
             self._n = n
@@ -395,40 +502,19 @@ class ImplicitIntegrator:
         return y
 
     def solve(self, rhs: np.ndarray, x: np.ndarray, dt: float | None = None) -> tuple[int, float]:
-        """Preconditioned CG for (M/Δt + R) x = rhs, x holding the initial guess; returns (iterations, ‖r‖/‖rhs‖)."""
+        """Preconditioned CG for (M/Δt + R) x = rhs, x holding the initial guess, to ‖r‖ ≤ tolerance ‖r₀‖.
+
+        Returns (iterations, ‖r‖/‖r₀‖), r₀ = rhs − A x₀ the residual of the initial guess.
+        """
         from .engine import RADIUS
 
         eng = self.engine
         dt_, dr_ = self.coefficients(dt)
         rs, nb = eng.verlet.row_start, eng.verlet.neighbors
         block_jacobi(rs, nb, self.pn, self.pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks)
-        r, z, ap = self._vecs
-        matvec(x, ap, self.buf, rs, nb, self.pn, self.pres, RADIUS, dt_, dr_)
-        np.subtract(rhs, ap, out=r)
-        bnorm = math.sqrt(float(np.vdot(rhs, rhs))) or 1.0
-        rnorm = math.sqrt(float(np.vdot(r, r)))
-        if rnorm <= self.tolerance * bnorm:
-            return 0, rnorm / bnorm
-        apply_blocks(self.inv_blocks, r, z)
-        p = z.copy()
-        rz = float(np.vdot(r, z))
-        it = 0
-        while it < self.max_iterations:
-            it += 1
-            matvec(p, ap, self.buf, rs, nb, self.pn, self.pres, RADIUS, dt_, dr_)
-            alpha = rz / float(np.vdot(p, ap))
-            x += alpha * p
-            r -= alpha * ap
-            rnorm = math.sqrt(float(np.vdot(r, r)))
-            if rnorm <= self.tolerance * bnorm or not math.isfinite(rnorm):
-                break
-            apply_blocks(self.inv_blocks, r, z)
-            rz_new = float(np.vdot(r, z))
-            beta = rz_new / rz
-            rz = rz_new
-            p *= beta
-            p += z
-        return it, rnorm / bnorm
+        r, z, p, ap = self._vecs
+        return pcg(rhs, x, r, z, p, ap, self.buf, rs, nb, self.pn, self.pres, RADIUS, dt_, dr_, self.inv_blocks,
+                   self.tolerance, self.max_iterations)
 
     # ------------------------------------------------------------------ stepping
     def _forces_at_zero_velocity(self, state, want_virial=False, want_particle=False):

@@ -1,0 +1,123 @@
+"""Implicit (Ball–Melrose, adaptive Δt) vs explicit (velocity Verlet) native integrator: strain per wall-second.
+
+    python bench/bench_implicit.py [--from STATE.gsd] [--n 2048] [--strain 0.5] [--threads 1] [--fractions 0.2 0.3]
+
+Both integrators start from the same sheared state: ``--from`` a trajectory/checkpoint (e.g. the last frame of a
+γ̇ = 10 run at φ = 0.54: a steady sheared liquid), or else a jittered fcc at φ = 0.54 sheared explicitly to
+``--preshear`` (a sheared crystal: much stiffer, not representative). Frictionless model, thermo sampled every 10
+steps as a run does, after a warm-up (numba compilation); the implicit runs start at the Δt their warm-up adapted
+to (the ramp from the explicit 2e-5 at 10 % a step is left out). Each run covers the same strain window. Printed: Markdown table (strain per
+wall-second, ratio to Verlet, mean Δt, mean CG iterations, mean viscosity over the window) for docs/implicit.md.
+All timings in one process, interleaved, so the ratio is meaningful on a shared machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def sheared_state(n, rate, preshear, threads, seed=1):
+    from densesusp.config import RunConfig
+    from densesusp.engines.native import NativeEngine
+    from densesusp.state import fcc_lattice_state
+
+    st = fcc_lattice_state(n, 0.54, seed)
+    rng = np.random.default_rng(seed)
+    st.positions += rng.normal(scale=0.02, size=st.positions.shape)
+    st.box.wrap(st.positions)
+    st.velocities = rng.normal(size=(n, 3))
+    st.velocities[:, 0] += rate * st.positions[:, 2]
+    st.omegas[:, 1] = 0.5 * rate
+    cfg = RunConfig().replace(system__n_particles=n, shear__rate=rate, run__timestep=2e-5)
+    eng = NativeEngine(cfg, threads=threads)
+    eng.start(st)
+    while st.strain < preshear:
+        eng.step(st)
+    st.step = 0
+    return st
+
+
+def _block_error(x, blocks=10):
+    if len(x) < 2 * blocks:
+        return float("nan")
+    means = [b.mean() for b in np.array_split(np.asarray(x), blocks)]
+    return float(np.std(means, ddof=1) / np.sqrt(blocks))
+
+
+def run_window(state, integrator, strain, threads, rate=10.0, **run):
+    from densesusp.config import RunConfig
+    from densesusp.engines.native import NativeEngine
+
+    over = {f"run__{k}": v for k, v in run.items()}
+    cfg = RunConfig().replace(system__n_particles=state.n, shear__rate=rate, run__timestep=2e-5,
+                              run__integrator=integrator, **over)
+    st = state.copy()
+    eng = NativeEngine(cfg, threads=threads)
+    eng.start(st)
+    s0 = st.strain
+    eta, its, dts = [], [], []
+    k = 0
+    t0 = time.perf_counter()
+    while st.strain < s0 + strain:
+        want = k % 10 == 9
+        eng.step(st, want_virial=want)
+        dts.append(eng.dt)
+        if eng._implicit is not None:
+            its.append(eng._implicit.cg_iterations)
+        if want:
+            eta.append(eng.observables(st)["viscosity"])
+        k += 1
+    wall = time.perf_counter() - t0
+    return {"integrator": integrator, "steps": k, "wall": wall, "strain_per_s": (st.strain - s0) / wall,
+            "dt": float(np.mean(dts)), "cg": float(np.mean(its)) if its else float("nan"),
+            "eta": float(np.mean(eta)), "eta_sd": _block_error(eta), "us_per_step": 1e6 * wall / k,
+            "force_time": eng.force_time, "dt_last": eng._implicit.dt if eng._implicit is not None else eng.dt}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--from", dest="start", default=None, help="start state (.gsd trajectory or .npz checkpoint)")
+    ap.add_argument("--n", type=int, default=2048)
+    ap.add_argument("--rate", type=float, default=10.0)
+    ap.add_argument("--strain", type=float, default=0.5, help="strain window of each timed run")
+    ap.add_argument("--preshear", type=float, default=0.3)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--fractions", type=float, nargs="+", default=[0.2, 0.3], help="run.adapt_fraction values")
+    ap.add_argument("--dt-max", type=float, default=1e-3)
+    ap.add_argument("--cg-tolerance", type=float, default=1e-4)
+    args = ap.parse_args(argv)
+    import numba
+
+    numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+    if args.start:
+        from densesusp.simulation import load_start
+
+        st = load_start(args.start)
+        st.step = 0
+    else:
+        st = sheared_state(args.n, args.rate, args.preshear, args.threads)
+    # warm-up: compile everything
+    run_window(st, "verlet", 0.002, args.threads, args.rate)
+    rows = [run_window(st, "verlet", args.strain, args.threads, args.rate)]
+    for f in args.fractions:
+        kw = dict(adapt_fraction=f, dt_max=args.dt_max, cg_tolerance=args.cg_tolerance)
+        warm = run_window(st, "implicit", 0.05, args.threads, args.rate, **kw)
+        r = run_window(st, "implicit", args.strain, args.threads, args.rate, timestep=warm["dt_last"], **kw)
+        r["integrator"] = f"implicit (adapt_fraction {f:g})"
+        rows.append(r)
+    base = rows[0]["strain_per_s"]
+    print(f"N = {st.n}, φ = {st.n * np.pi / 6 / st.box.volume:.3g}, γ̇ = {args.rate:g}, frictionless, {args.threads} thread(s), strain window "
+          f"{args.strain:g} from strain {st.strain:.3g}, cg_tolerance {args.cg_tolerance:g}")
+    print()
+    print("| integrator | steps | mean Δt | CG its/step | µs/step | strain/s | × Verlet | η (window mean ± block s.e.) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['integrator']} | {r['steps']} | {r['dt']:.3g} | {r['cg']:.1f} | {r['us_per_step']:.0f} | "
+              f"{r['strain_per_s']:.4g} | {r['strain_per_s'] / base:.2f} | {r['eta']:.2f} ± {r['eta_sd']:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
