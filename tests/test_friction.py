@@ -483,7 +483,9 @@ def test_frictional_resume_gives_identical_trajectory(tmp_path, prepared_054, mo
     from densesusp.io.thermo import read_thermo
     from densesusp.state import State
 
-    cfg = friction_run_config()  # 400 steps, checkpoints at 150, 300
+    # 400 steps, checkpoints at 150, 300, frames at 100, 200, ...: killed at 180, the run resumes from the checkpoint
+    # at 150, where no frame was written (the checkpoint itself must carry the history)
+    cfg = friction_run_config()
     full = simulation.run(cfg, tmp_path / "full", prepared_054, progress=False, prepare_log=lambda m: None)
 
     class Killed(Exception):
@@ -493,7 +495,7 @@ def test_frictional_resume_gives_identical_trajectory(tmp_path, prepared_054, mo
 
     def dying(self, state, row):
         original(self, state, row)
-        if state.step == 330:
+        if state.step == 180:
             raise Killed
 
     monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
@@ -501,7 +503,7 @@ def test_frictional_resume_gives_identical_trajectory(tmp_path, prepared_054, mo
         simulation.run(cfg, tmp_path / "part", prepared_054, progress=False, prepare_log=lambda m: None)
     monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
     ck = State.load(tmp_path / "part" / "checkpoint.npz")
-    assert ck.step == 300 and len(ck.contact_pairs) > 0 and np.abs(ck.contact_springs).max() > 0
+    assert ck.step == 150 and len(ck.contact_pairs) > 0 and np.abs(ck.contact_springs).max() > 0
     resumed = simulation.run(cfg, tmp_path / "part", progress=False, prepare_log=lambda m: None)
     assert resumed.step == full.step == 400
     np.testing.assert_array_equal(resumed.positions, full.positions)
@@ -536,3 +538,15 @@ def test_a_frictionless_run_drops_an_old_history(tmp_path, prepared_054):
     cfg = friction_run_config(model__friction=False, shear__strain=0.002)
     final = simulation.run(cfg, tmp_path / "r", st, progress=False, prepare_log=lambda m: None)
     assert len(final.contact_pairs) == 0 and len(final.contact_springs) == 0
+
+
+@pytest.mark.parametrize("separation", [1.3, 3.0])  # in the list but open / outside the list
+def test_a_stored_contact_that_is_open_is_dropped(separation):
+    st = two_sphere_state(separation, (0.0, 0.0, 1.0))
+    st.contact_pairs = np.array([[0, 1]])
+    st.contact_springs = np.array([[1e-3, 0.0, 0.0]])
+    eng = friction_engine(st)
+    eng.compute_forces(st, 1)
+    np.testing.assert_array_equal(eng.force, 0.0)
+    eng.store_contacts(st)
+    assert len(st.contact_pairs) == 0
