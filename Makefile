@@ -23,6 +23,7 @@ test-slow: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/densesusp run examples/quick.toml --out demo_out --plot
 	$(VENV)/bin/densesusp analyze demo_out --out demo_out/analysis
+	$(VENV)/bin/densesusp report demo_out
 
 bench: $(STAMP)
 	$(PY) bench/bench_native.py

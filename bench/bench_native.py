@@ -103,15 +103,17 @@ def main():
     ap.add_argument("--quick", action="store_true", help="fewer steps (noisier)")
     ap.add_argument("--skip-memory", action="store_true")
     ap.add_argument("--skip-dt", action="store_true")
+    ap.add_argument("--skip-cost", action="store_true")
     args = ap.parse_args()
     steps = 300 if args.quick else 1500
-    print("## cost per particle-step (µs), φ = 0.54, γ̇ = 10, Δt = 2e-5\n")
-    print("| N | threads | µs / particle-step | pairs in list / particle |")
-    print("|---|---|---|---|")
-    for n in (2048, 4000):
-        for threads in (1, 2):
-            us, pairs = cost(n, threads, steps)
-            print(f"| {n} | {threads} | {us:.3f} | {pairs:.1f} |", flush=True)
+    if not args.skip_cost:
+        print("## cost per particle-step (µs), φ = 0.54, γ̇ = 10, Δt = 2e-5\n")
+        print("| N | threads | µs / particle-step | pairs in list / particle |")
+        print("|---|---|---|---|")
+        for n in (2048, 4000):
+            for threads in (1, 2):
+                us, pairs = cost(n, threads, steps)
+                print(f"| {n} | {threads} | {us:.3f} | {pairs:.1f} |", flush=True)
     if not args.skip_dt:
         from densesusp.config import RunConfig
         from densesusp.protocol import prepare
