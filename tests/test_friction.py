@@ -550,3 +550,16 @@ def test_a_stored_contact_that_is_open_is_dropped(separation):
     np.testing.assert_array_equal(eng.force, 0.0)
     eng.store_contacts(st)
     assert len(st.contact_pairs) == 0
+
+
+def test_frictional_blow_up_is_diagnosed(prepared_054):
+    from densesusp.engines.native import SimulationUnstable
+
+    cfg = friction_run_config(run__timestep=1e-3)
+    st = prepared_054.copy()
+    st.impose_shear_rate(10.0)
+    eng = NativeEngine(cfg)
+    eng.start(st)
+    with pytest.raises(SimulationUnstable, match=r"closest pair .*lubrication squeeze.*try run.timestep"):
+        for _ in range(2000):
+            eng.step(st)

@@ -283,7 +283,8 @@ class NativeEngine:
         else:
             bad = np.flatnonzero(~np.all(np.isfinite(state.positions), axis=1))
             msg += f"; non-finite positions for particles {bad[:8].tolist()}"
-        stiffness = "lubrication squeeze resistance a_sq(h_in)" if self.settings.lubrication else "Yukawa repulsion"
+        stiffness = ("lubrication squeeze resistance a_sq(h_in)" if self.settings.lubrication else
+                     "contact spring k" if self.friction else "Yukawa repulsion")
         msg += (f". Timestep {self.dt:g} is too large for the {stiffness} (explicit stability needs roughly "
                 f"dt < {self.stable_timestep_estimate():.2g}); try run.timestep = {self.dt / 4:g}")
         raise SimulationUnstable(msg)
@@ -292,6 +293,8 @@ class NativeEngine:
         from .forces.lubrication import resistances
 
         m = self.config.model
+        if not self.settings.lubrication and self.friction:
+            return 2.0 / math.sqrt(2.0 * self.params[pairmod.P_K] / MASS)  # Hookean spring k, reduced mass m/2
         if not self.settings.lubrication:
             # the Yukawa spring A κ e^(−κh) at a 5 % overlap, reduced mass m/2
             return 2.0 / math.sqrt(m.yukawa_A * m.yukawa_kappa * math.exp(5.0) * 2.0 / MASS)
