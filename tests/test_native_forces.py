@@ -177,8 +177,8 @@ def dense_eval(state, rate, drag=False):
 def test_newton_third_law_and_momentum_balance_dense():
     st = dense_state(500, 0.54, rate=1.0, strain=0.31)
     eng = dense_eval(st, 1.0)
-    # pair forces (lubrication + Brownian + Yukawa) sum to zero
-    np.testing.assert_allclose(eng.force.sum(axis=0), 0.0, atol=1e-9 * np.abs(eng.force).sum())
+    # pair forces (lubrication + pair Brownian + Yukawa; no one-body drag or noise) sum to zero to round-off
+    np.testing.assert_allclose(eng.force.sum(axis=0), 0.0, atol=1e-13 * np.abs(eng.force).sum())
     # the one-body drag is the only external force: with it on, Σ F = −6πη0a Σ (v − u∞) (+ zero-sum noise off)
     eng2 = evaluate(st, rate=1.0, repulsion=True, drag=True)
     drag = -6 * np.pi * 0.5 * (st.velocities - np.outer(st.positions[:, 2], [1.0, 0, 0])).sum(axis=0)

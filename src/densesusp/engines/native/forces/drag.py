@@ -24,7 +24,7 @@ def one_body_and_reduce(pos, vel, omg, force_buf, torque_buf, force, torque, eta
     zeta_r = 8.0 * math.pi * eta0 * a * a * a
     amp_t = math.sqrt(2.0 * kT * zeta_t / dt) if kT > 0.0 else 0.0
     amp_r = math.sqrt(2.0 * kT * zeta_r / dt) if kT > 0.0 else 0.0
-    use_noise = brownian_on and kT > 0.0
+    use_noise = brownian_on and drag_on and kT > 0.0  # the noise partner of the one-body drag (FDT)
     half_rate = 0.5 * rate
     for i in prange(n):
         fx = 0.0
