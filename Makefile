@@ -27,7 +27,9 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/bench_native.py
-	$(PY) bench/compare_engines.py
+	$(PY) bench/compare_engines.py --n 2048 --phi 0.54 --rate 10 --steps 1000
+	$(PY) bench/bench_analysis.py
+	$(PY) bench/bench_implicit.py
 
 clean:
 	rm -rf demo_out .pytest_cache
