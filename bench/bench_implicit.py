@@ -41,19 +41,19 @@ def sheared_state(n, rate, preshear, threads, seed=1):
 
 
 def _block_error(x, blocks=10):
-    if len(x) < 2 * blocks:
+    blocks = min(blocks, len(x) // 3)
+    if blocks < 3:
         return float("nan")
     means = [b.mean() for b in np.array_split(np.asarray(x), blocks)]
     return float(np.std(means, ddof=1) / np.sqrt(blocks))
 
 
-def run_window(state, integrator, strain, threads, rate=10.0, **run):
+def run_window(state, integrator, strain, threads, rate=10.0, sample_every=10, **run):
     from densesusp.config import RunConfig
     from densesusp.engines.native import NativeEngine
 
-    over = {f"run__{k}": v for k, v in run.items()}
-    cfg = RunConfig().replace(system__n_particles=state.n, shear__rate=rate, run__timestep=2e-5,
-                              run__integrator=integrator, **over)
+    over = {"run__timestep": 2e-5, **{f"run__{k}": v for k, v in run.items()}}
+    cfg = RunConfig().replace(system__n_particles=state.n, shear__rate=rate, run__integrator=integrator, **over)
     st = state.copy()
     eng = NativeEngine(cfg, threads=threads)
     eng.start(st)
@@ -62,7 +62,7 @@ def run_window(state, integrator, strain, threads, rate=10.0, **run):
     k = 0
     t0 = time.perf_counter()
     while st.strain < s0 + strain:
-        want = k % 10 == 9
+        want = k % sample_every == sample_every - 1
         eng.step(st, want_virial=want)
         dts.append(eng.dt)
         if eng._implicit is not None:
@@ -88,6 +88,7 @@ def main(argv=None):
     ap.add_argument("--fractions", type=float, nargs="+", default=[0.2, 0.3], help="run.adapt_fraction values")
     ap.add_argument("--dt-max", type=float, default=1e-3)
     ap.add_argument("--cg-tolerance", type=float, default=1e-4)
+    ap.add_argument("--preconditioners", nargs="+", default=["block_jacobi", "block_sgs"])
     args = ap.parse_args(argv)
     import numba
 
@@ -103,11 +104,12 @@ def main(argv=None):
     run_window(st, "verlet", 0.002, args.threads, args.rate)
     rows = [run_window(st, "verlet", args.strain, args.threads, args.rate)]
     for f in args.fractions:
-        kw = dict(adapt_fraction=f, dt_max=args.dt_max, cg_tolerance=args.cg_tolerance)
-        warm = run_window(st, "implicit", 0.05, args.threads, args.rate, **kw)
-        r = run_window(st, "implicit", args.strain, args.threads, args.rate, timestep=warm["dt_last"], **kw)
-        r["integrator"] = f"implicit (adapt_fraction {f:g})"
-        rows.append(r)
+        for pc in args.preconditioners:
+            kw = dict(adapt_fraction=f, dt_max=args.dt_max, cg_tolerance=args.cg_tolerance, cg_preconditioner=pc)
+            warm = run_window(st, "implicit", 0.05, args.threads, args.rate, **kw)
+            r = run_window(st, "implicit", args.strain, args.threads, args.rate, timestep=warm["dt_last"], **kw)
+            r["integrator"] = f"implicit, adapt_fraction {f:g}, {pc}"
+            rows.append(r)
     base = rows[0]["strain_per_s"]
     print(f"N = {st.n}, φ = {st.n * np.pi / 6 / st.box.volume:.3g}, γ̇ = {args.rate:g}, frictionless, {args.threads} thread(s), strain window "
           f"{args.strain:g} from strain {st.strain:.3g}, cg_tolerance {args.cg_tolerance:g}")

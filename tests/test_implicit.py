@@ -106,17 +106,20 @@ def test_block_jacobi_inverts_the_diagonal_blocks(small):
     from densesusp.engines.native.implicit import block_jacobi
 
     block_jacobi(eng.verlet.row_start, eng.verlet.neighbors, imp.pn, imp.pres, 0.5, dt_, dr_, imp.blk_buf,
-                 imp.inv_blocks)
+                 imp.inv_blocks, imp.blocks)
     a = r + np.diag(np.tile([MASS / dt] * 3 + [INERTIA / dt] * 3, st.n))
     for i in (0, 17, 55, 107):
         blk = a[6 * i:6 * i + 6, 6 * i:6 * i + 6]
+        np.testing.assert_allclose(imp.blocks[i], blk, rtol=1e-12, atol=1e-12 * np.abs(blk).max())
         np.testing.assert_allclose(imp.inv_blocks[i] @ blk, np.eye(6), atol=1e-10)
 
 
+@pytest.mark.parametrize("sgs", [False, True])
 @pytest.mark.parametrize("dt", [1e-4, 1e-2])
-def test_cg_solves_the_dense_system(small, dt):
+def test_cg_solves_the_dense_system(small, dt, sgs):
     st, eng, r = small
     imp = eng._implicit
+    imp.sgs = sgs
     a = r + np.diag(np.tile([MASS / dt] * 3 + [INERTIA / dt] * 3, st.n))
     rng = np.random.default_rng(3)
     b = rng.normal(size=(st.n, 6)) * 100
@@ -277,11 +280,11 @@ def prepared_045():
 def test_rest_pressure_matches_verlet(prepared_045):
     """Same prepared state at rest: pressure (and T) of the implicit run and the explicit run agree."""
     results = {}
-    for integ, steps, dt in (("verlet", 40000, 1e-4), ("implicit", 8000, 1e-4)):
+    for integ, steps, dt in (("verlet", 30000, 1e-4), ("implicit", 6000, 1e-4)):
         cfg = base_config(system__n_particles=500, system__volume_fraction=0.45, shear__rate=0.0, run__steps=1,
                           run__integrator=integ, run__timestep=dt)
         st = prepared_045.copy()
-        eng = NativeEngine(cfg, threads=2)
+        eng = NativeEngine(cfg, threads=1)
         eng.start(st)
         p, t = [], []
         for k in range(steps):

@@ -134,6 +134,7 @@ class RunSettings:
     # integrator = "implicit" (engines/native/implicit.py, docs/implicit.md); timestep is its first Δt
     cg_tolerance: float = 1e-4  # CG stops at |residual| <= cg_tolerance |initial residual (warm start)|
     cg_max_iterations: int = 500
+    cg_preconditioner: str = "block_jacobi"  # or "block_sgs" (symmetric block Gauss–Seidel within row chunks)
     adaptive: bool = True  # adapt Δt in [dt_min, dt_max]; false: fixed Δt = timestep
     dt_min: float = 1e-6
     dt_max: float = 1e-3
@@ -157,6 +158,8 @@ class RunSettings:
         _check("run.cg_tolerance", self.cg_tolerance, 0 < self.cg_tolerance < 1, "0 < cg_tolerance < 1")
         _check("run.cg_max_iterations", self.cg_max_iterations,
                isinstance(self.cg_max_iterations, int) and self.cg_max_iterations >= 1, "an integer >= 1")
+        _check("run.cg_preconditioner", self.cg_preconditioner, self.cg_preconditioner in ("block_jacobi", "block_sgs"),
+               "'block_jacobi' or 'block_sgs'")
         _check("run.dt_min", self.dt_min, 0 < self.dt_min <= self.dt_max, "0 < dt_min <= dt_max")
         _check("run.dt_max", self.dt_max, self.dt_max <= 1e-2, "dt_min <= dt_max <= 1e-2")
         _check("run.adapt_fraction", self.adapt_fraction, 0 < self.adapt_fraction <= 0.5, "0 < adapt_fraction <= 0.5")

@@ -20,8 +20,9 @@ Order of one step n → n+1 (the semi-implicit, "symplectic" Euler scheme of Bal
     1. strain += γ̇ Δt;  x^{n+1} = x^n + Δt U^n;  wrap (a z-face crossing shifts x by ∓γLz and v_x by ∓γ̇Lz)
     2. forces at x^{n+1} with U = 0 (repulsion, Brownian draw of step n+1 at the current Δt, affine terms b)
     3. solve the system above for U^{n+1} by preconditioned conjugate gradients (6×6 block-Jacobi: each
-       particle's diagonal block of M/Δt + R inverted), warm-started from U^n, to ‖r‖ ≤ cg_tolerance ‖r₀‖
-       (r₀ = rhs − A U^n: the net force at the old velocities)
+       particle's diagonal block of M/Δt + R inverted; or, ``cg_preconditioner = "block_sgs"``, symmetric block
+       Gauss–Seidel over the pairs with the same blocks, sequential), warm-started from U^n, to
+       ‖r‖ ≤ cg_tolerance ‖r₀‖ (r₀ = rhs − A U^n: the net force at the old velocities)
     4. on sample steps, the forces again at (x^{n+1}, U^{n+1}) with the same Brownian draw: the virial (stress
        split by force) of exactly the forces applied in the step; the kinetic stress and temperatures use U^{n+1}
     5. choose Δt for the next step from U^{n+1} (below)
@@ -79,6 +80,7 @@ from .rng import counter_key, unit_uniform
 
 N_CHUNKS = pairmod.N_CHUNKS
 GROW = 1.1
+SGS_CHUNKS = 1
 STREAM_EXACT_KT = np.uint64(0x2468ACE1)
 
 
@@ -196,8 +198,9 @@ N_BLOCK = 17  # per-particle sums from which its 6×6 diagonal block is built (s
 
 
 @njit(parallel=True, cache=True)
-def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv_blocks):
-    """Inverse of each particle's 6×6 diagonal block of M/Δt + R (Gauss–Jordan; the blocks are SPD).
+def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv_blocks, blocks):
+    """Each particle's 6×6 diagonal block of M/Δt + R (``blocks``) and its inverse (``inv_blocks``; Gauss–Jordan,
+    the blocks are SPD).
 
     A lubricated pair adds to the block of i (s = +1) and of j (s = −1), with P = I − nn and [n]× w = n × w:
 
@@ -282,6 +285,8 @@ def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv
         m[5, 1] = cx
         for p in range(6):
             m[p, 6 + p] = 1.0
+            for q in range(6):
+                blocks[i, p, q] = m[p, q]
         for p in range(6):
             piv = 1.0 / m[p, p]
             for q in range(12):
@@ -306,6 +311,104 @@ def apply_blocks(inv_blocks, r, z):
             for q in range(6):
                 s += inv_blocks[i, p, q] * r[i, q]
             z[i, p] = s
+
+
+@njit(inline="always", cache=True)
+def _pair_action6(nx, ny, nz, a_sq, a_sh, a_pu, a, v0, v1, v2, w0, w1, w2, sgn):
+    """Force on i, torque on i and on j of the linear pair law when only one particle moves.
+
+    ``sgn`` = +1: j moves with (v, w) and i is at rest; −1: i moves with (v, w) and j is at rest.
+    """
+    ux = sgn * v0 - a * (w1 * nz - w2 * ny)
+    uy = sgn * v1 - a * (w2 * nx - w0 * nz)
+    uz = sgn * v2 - a * (w0 * ny - w1 * nx)
+    un = ux * nx + uy * ny + uz * nz
+    vtx = ux - un * nx
+    vty = uy - un * ny
+    vtz = uz - un * nz
+    fx = a_sq * un * nx + a_sh * vtx
+    fy = a_sq * un * ny + a_sh * vty
+    fz = a_sq * un * nz + a_sh * vtz
+    tsx = a * a_sh * (ny * vtz - nz * vty)
+    tsy = a * a_sh * (nz * vtx - nx * vtz)
+    tsz = a * a_sh * (nx * vty - ny * vtx)
+    dwx = sgn * w0
+    dwy = sgn * w1
+    dwz = sgn * w2
+    dwn = dwx * nx + dwy * ny + dwz * nz
+    tpx = a_pu * (dwx - dwn * nx)
+    tpy = a_pu * (dwy - dwn * ny)
+    tpz = a_pu * (dwz - dwn * nz)
+    return fx, fy, fz, tsx + tpx, tsy + tpy, tsz + tpz, tsx - tpx, tsy - tpy, tsz - tpz
+
+
+@njit(parallel=True, cache=True)
+def sgs_apply(blocks, inv_blocks, row_start, neighbors, pn, pres, a, nchunk, r, y, acc, z):
+    """z = (D + U)⁻¹ D (D + L)⁻¹ r: symmetric block Gauss–Seidel on the pairs inside each of ``nchunk`` row
+    chunks (pairs across chunks are left to the outer iteration, so chunks run in parallel and the result does
+    not depend on the thread count). D: the 6×6 diagonal blocks; L, U: the pair blocks, A_ji = A_ijᵀ.
+    Returns r·z.
+    """
+    n = r.shape[0]
+    s_tot = 0.0
+    for c in prange(nchunk):
+        lo = (c * n) // nchunk
+        hi = ((c + 1) * n) // nchunk
+        for i in range(lo, hi):
+            for d in range(6):
+                acc[i, d] = 0.0
+        # forward: (D + L) y = r, pushing A_ji y_i to the later rows j of the chunk
+        for i in range(lo, hi):
+            for p in range(6):
+                t = 0.0
+                for q in range(6):
+                    t += inv_blocks[i, p, q] * (r[i, q] - acc[i, q])
+                y[i, p] = t
+            for q in range(row_start[i], row_start[i + 1]):
+                a_sq = pres[q, 0]
+                j = neighbors[q]
+                if a_sq == 0.0 or j >= hi:
+                    continue
+                fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz = _pair_action6(
+                    pn[q, 0], pn[q, 1], pn[q, 2], a_sq, pres[q, 1], pres[q, 2], a,
+                    y[i, 0], y[i, 1], y[i, 2], y[i, 3], y[i, 4], y[i, 5], -1.0)
+                acc[j, 0] += fx
+                acc[j, 1] += fy
+                acc[j, 2] += fz
+                acc[j, 3] -= tjx
+                acc[j, 4] -= tjy
+                acc[j, 5] -= tjz
+        # backward: (D + U) z = D y, pulling A_ij z_j from the later rows j
+        s = 0.0
+        for i in range(hi - 1, lo - 1, -1):
+            t6 = z[i]  # z_i is written only at the end of its row: use it as the work vector
+            for p in range(6):
+                t = 0.0
+                for q in range(6):
+                    t += blocks[i, p, q] * y[i, q]
+                acc[i, p] = t
+            for q in range(row_start[i], row_start[i + 1]):
+                a_sq = pres[q, 0]
+                j = neighbors[q]
+                if a_sq == 0.0 or j >= hi:
+                    continue
+                fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz = _pair_action6(
+                    pn[q, 0], pn[q, 1], pn[q, 2], a_sq, pres[q, 1], pres[q, 2], a,
+                    z[j, 0], z[j, 1], z[j, 2], z[j, 3], z[j, 4], z[j, 5], 1.0)
+                acc[i, 0] += fx
+                acc[i, 1] += fy
+                acc[i, 2] += fz
+                acc[i, 3] += tix
+                acc[i, 4] += tiy
+                acc[i, 5] += tiz
+            for p in range(6):
+                t = 0.0
+                for q in range(6):
+                    t += inv_blocks[i, p, q] * acc[i, q]
+                t6[p] = t
+                s += r[i, p] * t
+        s_tot += s
+    return s_tot
 
 
 @njit(parallel=True, cache=True)
@@ -351,9 +454,18 @@ def _update_direction(beta, z, p):
 
 
 @njit(cache=True)
-def pcg(rhs, x, r, z, p, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r, inv_blocks, tol, max_it):
-    """Block-Jacobi preconditioned CG for (diag + R_pair) x = rhs from the initial x; stops at ‖r‖ ≤ tol ‖r₀‖.
+def _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc):
+    if sgs:
+        return sgs_apply(blocks, inv_blocks, row_start, neighbors, pn, pres, a, SGS_CHUNKS, r, y, acc, z)
+    return _precond_dot(inv_blocks, r, z)
 
+
+@njit(cache=True)
+def pcg(rhs, x, r, z, p, ap, y, acc, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r, blocks, inv_blocks,
+        sgs, tol, max_it):
+    """Preconditioned CG for (diag + R_pair) x = rhs from the initial x; stops at ‖r‖ ≤ tol ‖r₀‖.
+
+    Preconditioner: 6×6 block-Jacobi, or (``sgs``) symmetric block Gauss–Seidel within row chunks.
     Returns (iterations, ‖r‖/‖r₀‖); (0, 0) when the initial guess solves the system to round-off.
     """
     matvec(x, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
@@ -361,7 +473,7 @@ def pcg(rhs, x, r, z, p, ap, buf, row_start, neighbors, pn, pres, a, diag_t, dia
     r0 = math.sqrt(_dot(r, r))
     if r0 <= 1e-14 * math.sqrt(_dot(rhs, rhs)):
         return 0, 0.0
-    rz = _precond_dot(inv_blocks, r, z)
+    rz = _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc)
     p[:, :] = z
     it = 0
     rnorm = r0
@@ -372,7 +484,7 @@ def pcg(rhs, x, r, z, p, ap, buf, row_start, neighbors, pn, pres, a, diag_t, dia
         rnorm = math.sqrt(_axpy_pair(alpha, p, ap, x, r))
         if rnorm <= tol * r0 or not math.isfinite(rnorm):
             break
-        rz_new = _precond_dot(inv_blocks, r, z)
+        rz_new = _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc)
         _update_direction(rz_new / rz, z, p)
         rz = rz_new
     return it, rnorm / r0
@@ -420,6 +532,7 @@ class ImplicitIntegrator:
         run = engine.config.run
         self.tolerance = run.cg_tolerance
         self.max_iterations = run.cg_max_iterations
+        self.sgs = run.cg_preconditioner == "block_sgs"
         self.adaptive = run.adaptive
         self.dt_min = run.dt_min
         self.dt_max = run.dt_max
@@ -446,10 +559,11 @@ class ImplicitIntegrator:
             self.buf = np.zeros((N_CHUNKS, n, 6))
             self.blk_buf = np.zeros((N_CHUNKS, n, N_BLOCK))
             self.inv_blocks = np.zeros((n, 6, 6))
+            self.blocks = np.zeros((n, 6, 6))
             self.u = np.zeros((n, 6))
             self.rhs = np.zeros((n, 6))
             self.w = np.zeros((n, 6))
-            self._vecs = [np.zeros((n, 6)) for _ in range(4)]
+            self._vecs = [np.zeros((n, 6)) for _ in range(6)]
             self.zero3 = np.zeros((n, 3))
             self.zero3b = np.zeros((n, 3))
             self._n = n
@@ -511,10 +625,10 @@ class ImplicitIntegrator:
         eng = self.engine
         dt_, dr_ = self.coefficients(dt)
         rs, nb = eng.verlet.row_start, eng.verlet.neighbors
-        block_jacobi(rs, nb, self.pn, self.pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks)
-        r, z, p, ap = self._vecs
-        return pcg(rhs, x, r, z, p, ap, self.buf, rs, nb, self.pn, self.pres, RADIUS, dt_, dr_, self.inv_blocks,
-                   self.tolerance, self.max_iterations)
+        block_jacobi(rs, nb, self.pn, self.pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks)
+        r, z, p, ap, y, acc = self._vecs
+        return pcg(rhs, x, r, z, p, ap, y, acc, self.buf, rs, nb, self.pn, self.pres, RADIUS, dt_, dr_, self.blocks,
+                   self.inv_blocks, self.sgs, self.tolerance, self.max_iterations)
 
     # ------------------------------------------------------------------ stepping
     def _forces_at_zero_velocity(self, state, want_virial=False, want_particle=False):
