@@ -202,8 +202,7 @@ class LammpsEngine:
                  lammps_seed: int | None = None):
         self.config = config
         m = config.model
-        if m.friction:
-            raise NotImplementedError("the LAMMPS engine runs the frictionless model only (friction: not yet)")
+        self.friction = bool(m.friction)
         self.settings = settings or LawSettings(lubrication=m.lubrication, brownian=m.brownian)
         self.kT = m.kT if kT is None else kT
         self.rate = config.shear.rate if rate is None else rate
@@ -223,7 +222,14 @@ class LammpsEngine:
 
     @property
     def repulsion_on(self) -> bool:
-        return bool(self.settings.repulsion and self.config.model.yukawa_A > 0)
+        """The Yukawa repulsion (frictionless model only: with friction the steric law is the contact)."""
+        return bool(self.settings.repulsion and self.config.model.yukawa_A > 0 and not self.friction)
+
+    @property
+    def contact_on(self) -> bool:
+        """The frictional Hookean contact ``gran/hooke/history`` (model.friction; ``settings.repulsion`` switches
+        the steric law, as in the native engine)."""
+        return bool(self.friction and self.settings.repulsion)
 
     @property
     def lubricate_on(self) -> bool:
@@ -271,6 +277,14 @@ class LammpsEngine:
         # lubricate forces flagHI = 1 when flaglog = 1: the drag alone needs flaglog 0 (same R0, RT0, RS0 at flagVF 0)
         flaglog = self.flaglog if flaghi else 0
         styles, coeffs, names = [], [], []
+        if self.contact_on:
+            # defect 2: listed first (before lubricate, which leaves ghost velocities in the stream frame).
+            # Kt given explicitly (NULL = 2/7 Kn); gamman = gammat = 0, dampflag 0. Kn, Kt are unscaled by the
+            # L_z = 1 unit: F = k δ with δ × s gives F × s, the force unit (see Units).
+            k = self.config.contact_stiffness
+            styles.append(f"gran/hooke/history {_fmt(k)} {_fmt(k)} 0.0 0.0 {_fmt(m.friction_coefficient)} 0")
+            coeffs.append("pair_coeff * * gran/hooke/history")
+            names.append("gran/hooke/history")
         if self.repulsion_on:
             styles.append(f"yukawa/colloid {_fmt(m.yukawa_kappa / s)} {_fmt(r_yuk)}")
             coeffs.append(f"pair_coeff * * yukawa/colloid {_fmt(m.yukawa_A * s)} {_fmt(r_yuk)}")
@@ -320,6 +334,12 @@ class LammpsEngine:
         if "brownian" in names:
             cmds.append("compute pbro all pressure NULL pair/hybrid brownian")
             self.law_computes["brownian"] = "pbro"
+        if "gran/hooke/history" in names:
+            # normal and tangential parts together (compute pressure cannot split a sub-style); contacts per atom
+            cmds.append("compute pcon all pressure NULL pair/hybrid gran/hooke/history")
+            cmds.append("compute ncon all contact/atom")
+            cmds.append("compute ncsum all reduce sum c_ncon")
+            self.law_computes["contact"] = "pcon"
         if "yukawa/colloid" in names:
             cmds.append("compute pyuk all pressure NULL pair/hybrid yukawa/colloid")
             cmds.append("compute syuk all stress/tally all")
@@ -332,6 +352,9 @@ class LammpsEngine:
         self.thermo_layout = ["temp", "wsum"] + [f"v{k}" for k in range(6)] + [f"k{k}" for k in range(6)]
         for law in self.law_computes:
             self.thermo_layout += [f"{law}{k}" for k in range(6)]
+        if self.contact_on:
+            cols.append("c_ncsum")
+            self.thermo_layout.append("ncsum")
         frame_cols = "id x y z vx vy vz omegax omegay omegaz c_sv[1] c_sv[2] c_sv[3] c_sv[4] c_sv[5] c_sv[6]"
         if "repulsion" in self.law_computes:
             frame_cols += " c_syuk[1] c_syuk[2] c_syuk[3] c_syuk[4] c_syuk[5] c_syuk[6]"
@@ -666,12 +689,17 @@ class _OutputReader:
         if "repulsion" in e.law_computes:
             rep = data[:, 16 + 4] / s2
         rest = virial[:, 0, 2] - rep - sl[0, 2]
-        out["stress_xz_lubrication"] = rest
-        if not e.brownian_on:
+        if e.contact_on:
+            # stress/atom cannot be split by sub-style and stress/tally does not tally gran/hooke/history: the
+            # per-particle pair virial (lubrication + contacts [+ Brownian]) comes as one part
+            out["stress_xz_pair"] = rest
+        else:
+            out["stress_xz_lubrication"] = rest
+            out["stress_xz_contact"] = np.zeros(st.n)
+            out["stress_xz_friction"] = np.zeros(st.n)
+        if not e.brownian_on and not e.contact_on:
             out["stress_xz_brownian"] = np.zeros(st.n)
         out["stress_xz_repulsion"] = rep
-        out["stress_xz_contact"] = np.zeros(st.n)
-        out["stress_xz_friction"] = np.zeros(st.n)
         out["stress_xz_stresslet"] = np.full(st.n, sl[0, 2])
         out["stress_xz_kinetic"] = kinetic[:, 0, 2]
         return out
@@ -703,11 +731,13 @@ class _OutputReader:
         sl = n * stresslet_tensor(eta0, e.rate) if e.settings.drag else np.zeros((3, 3))
         parts = {name: np.zeros((3, 3)) for name in FORCE_LAWS}
         lammps_volume = volume * s**3
-        for law in ("brownian", "repulsion"):
+        for law in ("brownian", "repulsion", "contact"):
             if law in e.law_computes:
                 # compute pressure: P = −σ (a pressure in LAMMPS units) → σ × V in model units
                 parts[law] = -tensor(six(law)) * lammps_volume / s2
-        parts["lubrication"] = virial_total - sl - parts["brownian"] - parts["repulsion"]
+        # with friction `contact` holds the normal and the tangential (friction) parts together: compute pressure
+        # cannot split gran/hooke/history, so `friction` stays 0 (docs/lammps_engine.md, Friction)
+        parts["lubrication"] = virial_total - sl - parts["brownian"] - parts["repulsion"] - parts["contact"]
         parts["stresslet"] = sl
         parts["kinetic"] = kinetic
         total = (virial_total + kinetic) / volume
@@ -720,6 +750,8 @@ class _OutputReader:
             "temperature": vals[lay["temp"]] / s2 * (3 * n - 3) / dof,
             "temperature_rot": INERTIA * vals[lay["wsum"]] / (3 * n),
         }
+        if e.contact_on:
+            row["contacts"] = int(round(vals[lay["ncsum"]] / 2.0))  # contact/atom counts each pair twice
         row["viscosity"] = total[0, 2] / (eta0 * e.rate) if e.rate > 0 else float("nan")
         row["viscosity_r"] = 1.0 + row["viscosity"]
         for name, t in parts.items():

@@ -1,0 +1,187 @@
+"""Frictional contacts in the LAMMPS engine (``gran/hooke/history``) against the native engine (shared/MODEL.md,
+Forces 5; shared/LAMMPS.md defects 1 and 2; docs/lammps_engine.md, Friction).
+
+kT = 0 throughout (LAMMPS's noise is its own RNG). A dense jittered fcc (φ = 0.742, a lattice-consistent sheared
+state: see test_lammps_engine.sheared_state) has a few hundred overlapping pairs (δ < 5 % d), random spins and
+non-affine velocities. (1) The first force call of a run (LAMMPS ``setup``: no history update, springs zero) agrees
+with NativeEngine.compute_forces(update_history=False) to round-off, contact law alone and with lubrication + drag.
+(2) A 60-step trajectory (lubrication + drag + contacts, Δt = 2e-5) agrees with the native velocity Verlet given
+LAMMPS's one-step tilt lag: this checks the spring increment with the rotation term and the Lees–Edwards image
+velocity, the projection, the Coulomb cap (μ = 0.05 makes a good fraction of the contacts slide), the reset on
+opening, the update order and the first-call rule, and the L_z = 1 unit (defect 1: the contacts see the absolute ω).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from densesusp.config import RunConfig
+from densesusp.state import State, fcc_lattice_state
+
+lmp = pytest.importorskip("densesusp.engines.lammps")
+if not lmp.available():  # pragma: no cover
+    pytest.skip("LAMMPS (pip install 'densesusp[lammps]') is not available", allow_module_level=True)
+
+from densesusp.engines.lammps import LammpsEngine  # noqa: E402
+from densesusp.engines.native import ForceSettings, NativeEngine  # noqa: E402
+
+pytestmark = pytest.mark.lammps
+
+N = 256
+PHI = 0.742  # fcc nearest-neighbour distance 0.9993 d: with the jitter about a quarter of the pairs overlap
+CONTACT = ForceSettings(lubrication=False, brownian=False, repulsion=True, drag=False)
+ALL = ForceSettings(lubrication=True, brownian=False, repulsion=True, drag=True)
+
+
+def dense_state(n=N, phi=PHI, seed=5, rate=1.0, affine=0.03, jitter=0.006) -> State:
+    """Jittered fcc at strain 1/cells + ``affine`` (a lattice translation of the Lees–Edwards images), x += affine z,
+    affine + N(0, 1) velocities, N(0, 1) spins."""
+    st = fcc_lattice_state(n, phi, seed)
+    rng = np.random.default_rng(seed)
+    st.positions += rng.normal(scale=jitter, size=st.positions.shape)
+    st.positions[:, 0] += affine * st.positions[:, 2]
+    cells = int(np.ceil((n / 4.0) ** (1.0 / 3.0) - 1e-9))
+    st.box.strain = 1.0 / cells + affine
+    st.velocities = rng.normal(size=(n, 3))
+    st.velocities[:, 0] += rate * st.positions[:, 2]
+    st.omegas = rng.normal(size=(n, 3))
+    st.box.wrap(st.positions, st.velocities, rate)
+    st.seed = seed
+    st.shear_rate = rate
+    return st
+
+
+def config(mu=1.0, rate=1.0, dt=2e-5) -> RunConfig:
+    # the box comes from the state: the configured φ only has to be valid
+    return RunConfig().replace(system__n_particles=N, system__volume_fraction=0.5, shear__rate=rate,
+                               run__timestep=dt, model__friction=True, model__friction_coefficient=mu)
+
+
+def rel(a, b) -> float:
+    return float(np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1e-300))
+
+
+class Collector:
+    def __init__(self, sample_every, trajectory_every, checkpoint_every):
+        self.sample_every, self.trajectory_every, self.checkpoint_every = (sample_every, trajectory_every,
+                                                                           checkpoint_every)
+        self.rows, self.frames, self.checkpoints = [], [], []
+
+    def on_sample(self, state, row):
+        self.rows.append(dict(row))
+
+    def on_frame(self, state, particle=None, contacts=None):
+        self.frames.append((state.step, particle))
+
+    def on_checkpoint(self, state, forces=None):
+        self.checkpoints.append(state.step)
+
+
+def test_dense_state_has_small_overlaps():
+    st = dense_state()
+    eng = NativeEngine(config(), settings=CONTACT, kT=0.0)
+    eng.start(st.copy())
+    c = eng.contact_observables()
+    assert 100 < c["contacts"] < 1000 and c["max_overlap"] < 0.05, c
+
+
+def test_deck_lists_the_contact_first_with_explicit_kt():
+    cfg = config(mu=0.7)
+    eng = LammpsEngine(cfg, settings=ALL, kT=0.0)
+    st = dense_state()
+    cmds = eng.setup_commands(st, lmp.Units.for_box(st.box.lz))
+    style = next(c for c in cmds if c.startswith("pair_style"))
+    k = cfg.contact_stiffness
+    assert style.startswith(f"pair_style hybrid/overlay gran/hooke/history {k!r} {k!r} 0.0 0.0 0.7 0 lubricate")
+    assert "yukawa" not in style  # the contact replaces the repulsion
+
+
+@pytest.mark.parametrize("name,settings", [("contact", CONTACT), ("all", ALL)])
+def test_first_force_call_agrees_to_roundoff(name, settings):
+    """LAMMPS `run 0` (setup: springs zero, not updated) vs the native first call (update_history=False)."""
+    cfg = config()
+    st = dense_state()
+    native = NativeEngine(cfg, settings=settings, kT=0.0)
+    native.start(st.copy())  # the first call of a run: no history update
+    got = LammpsEngine(cfg, settings=settings, kT=0.0).evaluate(st)
+    assert native.contact_observables()["contacts"] > 100
+    assert np.abs(native.force).max() > 10.0
+    assert rel(got["force"], native.force) < 1e-12
+    if settings.lubrication:
+        assert rel(got["torque"], native.torque) < 1e-12
+    else:  # springs zero at the first call: no contact torque
+        assert np.abs(got["torque"]).max() == 0.0 and np.abs(native.torque).max() == 0.0
+
+
+def lagged_native_run(cfg, st: State, settings, n_steps: int):
+    """The native engine stepped as LAMMPS steps (forces of step n+1 with the tilt of step n), springs updated at
+    every force call but the first (NativeEngine.start); returns the state and the engine."""
+    from densesusp.engines.native.engine import INERTIA, MASS
+    from densesusp.engines.native.integrate import kick, kick_drift
+
+    st = st.copy()
+    eng = NativeEngine(cfg, settings=settings, kT=0.0)
+    eng.start(st)
+    rate, dt = eng.rate, eng.dt
+    for _ in range(n_steps):
+        box = st.box
+        kick_drift(st.positions, st.velocities, st.omegas, eng.force, eng.torque, eng.disp, dt, 1 / MASS,
+                   1 / INERTIA, box.lx, box.ly, box.lz, box.shift, rate)
+        st.step += 1
+        st.time += dt
+        eng.rebuild(st)
+        eng.compute_forces(st, st.step)  # old tilt; the contact springs are advanced here
+        kick(st.velocities, st.omegas, eng.force, eng.torque, dt, 1 / MASS, 1 / INERTIA)
+        box.strain += rate * dt
+    st.box.wrap(st.positions, st.velocities, rate)
+    return st, eng
+
+
+TRAJ = {}
+
+
+def _trajectories(mu):
+    if mu not in TRAJ:
+        cfg = config(mu=mu)
+        st0 = dense_state()
+        ref, eng = lagged_native_run(cfg, st0, ALL, 60)
+        st = st0.copy()
+        obs = Collector(20, 60, 1000)
+        LammpsEngine(cfg, settings=ALL, kT=0.0).run(st, 60, obs)
+        TRAJ[mu] = (st0, ref, eng, st, obs)
+    return TRAJ[mu]
+
+
+@pytest.mark.parametrize("mu", [1.0, 0.05])
+def test_trajectory_matches_lagged_native_to_roundoff(mu):
+    """kT = 0, 60 steps, lubrication + drag + contacts: positions, velocities and spins agree with the native engine
+    (LAMMPS's tilt lag given to it). μ = 1: the springs stick; μ = 0.05: a good fraction slides (the cap)."""
+    st0, ref, eng, st, obs = _trajectories(mu)
+    c = eng.contact_observables()
+    assert c["contacts"] > 100
+    if mu < 1:
+        assert c["sliding_fraction"] > 0.2, c
+    # the tangential springs matter over these 60 steps: dropping friction changes the trajectory far above round-off
+    assert np.abs(eng.contacts()["tangential_force"]).max() > 1.0
+    assert np.abs(st.positions - ref.positions).max() < 1e-12
+    assert rel(st.velocities, ref.velocities) < 1e-10
+    assert rel(st.omegas, ref.omegas) < 1e-10
+    assert obs.rows[-1]["contacts"] == c["contacts"]
+
+
+def test_trajectory_depends_on_friction():
+    """The check above can fail: the frictional trajectory differs from a μ = 0 one far beyond round-off."""
+    _, _, _, st1, _ = _trajectories(1.0)
+    _, ref0, _, _, _ = _trajectories_mu0()
+    assert rel(st1.omegas, ref0.omegas) > 1e-4
+
+
+def _trajectories_mu0():
+    cfg = config(mu=0.0)
+    st0 = dense_state()
+    ref, eng = lagged_native_run(cfg, st0, ALL, 60)
+    return st0, ref, eng, None, None
