@@ -185,3 +185,27 @@ def _trajectories_mu0():
     st0 = dense_state()
     ref, eng = lagged_native_run(cfg, st0, ALL, 60)
     return st0, ref, eng, None, None
+
+
+def test_thermo_contact_columns_match_native():
+    """The thermo row of step 60: contact stress (normal + tangential together: compute pressure cannot split
+    gran/hooke/history), contacts, max and mean overlap agree with the lagged native engine at that step."""
+    cfg = config(mu=0.05)
+    st0, ref, eng, st, obs = _trajectories(0.05)
+    row = obs.rows[-1]
+    assert row["step"] == 60
+    # the native evaluation of step 60 again, with the virial (springs already advanced: no update; the contact
+    # law does not depend on the velocities)
+    probe = ref.copy()
+    probe.box.strain -= cfg.shear.rate * cfg.run.timestep  # LAMMPS's tilt lag
+    eng.compute_forces(probe, 60, want_virial=True, update_history=False)
+    nat = eng.observables(ref)
+    both = nat["sigma_xz_contact"] + nat["sigma_xz_friction"]
+    assert abs(nat["sigma_xz_friction"]) > 1e-3 * abs(nat["sigma_xz_contact"])
+    assert row["sigma_xz_contact"] == pytest.approx(both, rel=1e-10)
+    assert row["sigma_xz_friction"] == 0.0
+    # (lubrication is not compared here: LAMMPS evaluated it with the half-step velocities, ref has full-step ones)
+    assert row["contacts"] == nat["contacts"]
+    assert row["max_overlap"] == pytest.approx(nat["max_overlap"], rel=1e-9)
+    assert row["mean_overlap"] == pytest.approx(nat["mean_overlap"], rel=1e-9)
+    assert math.isnan(row["sliding_fraction"])

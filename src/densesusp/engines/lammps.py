@@ -339,6 +339,10 @@ class LammpsEngine:
             cmds.append("compute pcon all pressure NULL pair/hybrid gran/hooke/history")
             cmds.append("compute ncon all contact/atom")
             cmds.append("compute ncsum all reduce sum c_ncon")
+            # centre distances of the pairs in contact (r < a_i + a_j), each pair once: max and mean overlap
+            cmds.append("compute cdist all pair/local dist cutoff radius")
+            cmds.append("compute cdmin all reduce min c_cdist inputs local")
+            cmds.append("compute cdsum all reduce sum c_cdist inputs local")
             self.law_computes["contact"] = "pcon"
         if "yukawa/colloid" in names:
             cmds.append("compute pyuk all pressure NULL pair/hybrid yukawa/colloid")
@@ -353,8 +357,8 @@ class LammpsEngine:
         for law in self.law_computes:
             self.thermo_layout += [f"{law}{k}" for k in range(6)]
         if self.contact_on:
-            cols.append("c_ncsum")
-            self.thermo_layout.append("ncsum")
+            cols += ["c_ncsum", "c_cdmin", "c_cdsum"]
+            self.thermo_layout += ["ncsum", "cdmin", "cdsum"]
         frame_cols = "id x y z vx vy vz omegax omegay omegaz c_sv[1] c_sv[2] c_sv[3] c_sv[4] c_sv[5] c_sv[6]"
         if "repulsion" in self.law_computes:
             frame_cols += " c_syuk[1] c_syuk[2] c_syuk[3] c_syuk[4] c_syuk[5] c_syuk[6]"
@@ -751,7 +755,12 @@ class _OutputReader:
             "temperature_rot": INERTIA * vals[lay["wsum"]] / (3 * n),
         }
         if e.contact_on:
-            row["contacts"] = int(round(vals[lay["ncsum"]] / 2.0))  # contact/atom counts each pair twice
+            m = int(round(vals[lay["ncsum"]] / 2.0))  # contact/atom counts each pair twice
+            row["contacts"] = m
+            # the sliding state lives in LAMMPS's contact history, which cannot be read back: not available
+            row["sliding_fraction"] = float("nan")
+            row["max_overlap"] = 1.0 - vals[lay["cdmin"]] / s if m else 0.0
+            row["mean_overlap"] = (m * s - vals[lay["cdsum"]]) / s / m if m else 0.0
         row["viscosity"] = total[0, 2] / (eta0 * e.rate) if e.rate > 0 else float("nan")
         row["viscosity_r"] = 1.0 + row["viscosity"]
         for name, t in parts.items():
