@@ -209,3 +209,50 @@ def test_thermo_contact_columns_match_native():
     assert row["max_overlap"] == pytest.approx(nat["max_overlap"], rel=1e-9)
     assert row["mean_overlap"] == pytest.approx(nat["mean_overlap"], rel=1e-9)
     assert math.isnan(row["sliding_fraction"])
+
+
+def test_segmented_run_does_not_update_springs_twice(tmp_path):
+    """Contact law only (no velocity-dependent force): a run cut into 3 `run` commands (each with a setup force
+    call, which must not advance the springs) gives the uninterrupted trajectory."""
+    cfg = config(mu=0.05)
+    out = {}
+    for seg in (None, 20):
+        st = dense_state()
+        LammpsEngine(cfg, settings=CONTACT, kT=0.0, segment=seg, workdir=tmp_path / str(seg)).run(
+            st, 60, Collector(20, 60, 1000))
+        out[seg] = st
+    ref, _ = lagged_native_run(cfg, dense_state(), CONTACT, 60)
+    assert np.abs(out[20].positions - out[None].positions).max() < 1e-13
+    assert rel(out[20].velocities, out[None].velocities) < 1e-12
+    assert rel(out[20].omegas, out[None].omegas) < 1e-12
+    assert rel(out[None].omegas, ref.omegas) < 1e-10
+    assert np.abs(out[None].omegas - dense_state().omegas).max() > 1e-3  # the springs turned the spheres
+
+
+def test_two_ranks_friction_equals_one_rank(tmp_path):
+    """The contact history migrates with the atoms between ranks: 2 ranks give the 1-rank trajectory."""
+    cfg = config(mu=0.05)
+    out = {}
+    for ranks in (1, 2):
+        st = dense_state()
+        LammpsEngine(cfg, ranks=ranks, settings=ALL, kT=0.0, workdir=tmp_path / f"r{ranks}").run(
+            st, 60, Collector(20, 60, 1000))
+        out[ranks] = st
+    assert np.abs(out[1].positions - out[2].positions).max() < 1e-10
+    assert rel(out[2].velocities, out[1].velocities) < 1e-9
+    assert rel(out[2].omegas, out[1].omegas) < 1e-9
+
+
+def test_stored_springs_are_not_transferred_and_are_dropped():
+    """A state with springs: LAMMPS starts from zero springs (warned) and the state leaves with none."""
+    cfg = config()
+    st = dense_state()
+    nat = NativeEngine(cfg, settings=ALL, kT=0.0)
+    nat.run(st, 5, Collector(5, 5, 5))
+    assert len(st.contact_pairs) > 100 and np.abs(st.contact_springs).max() > 0
+    with pytest.warns(RuntimeWarning, match="zero tangential springs"):
+        LammpsEngine(cfg, settings=ALL, kT=0.0).run(st, 2, Collector(2, 2, 2))
+    assert st.contact_pairs.shape == (0, 2) and st.contact_springs.shape == (0, 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        LammpsEngine(cfg, settings=ALL, kT=0.0).run(st, 2, Collector(2, 2, 2))  # none stored: no warning

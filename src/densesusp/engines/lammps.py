@@ -51,6 +51,7 @@ import subprocess
 import sys
 import tempfile
 import time as _time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -397,6 +398,7 @@ class LammpsEngine:
         workdir = Path(workdir)
         workdir.mkdir(parents=True, exist_ok=True)
         units = Units.for_box(state.box.lz)
+        self._check_history(state)
         self.write_data(workdir / DATA, state, units)
         cwd = os.getcwd()
         lmp = new_instance()
@@ -439,6 +441,7 @@ class LammpsEngine:
             state.shear_rate = self.rate  # as the native engine: the rate the velocities are advanced under
         if n_steps <= 0:
             return state
+        self._check_history(state)
         out = getattr(observer, "out", None)
         tmp = None
         if out is not None:
@@ -473,7 +476,25 @@ class LammpsEngine:
             self.timings["particle_steps"] = state.n * n_steps
             if tmp is not None:
                 tmp.cleanup()
+        self._drop_history(state)
         return state
+
+    # ------------------------------------------------------------------ contact history (friction)
+    def _check_history(self, state: State) -> None:
+        """LAMMPS's contact history (fix NEIGH_HISTORY of gran/hooke/history) cannot be written from a State: a
+        frictional LAMMPS run starts with every tangential spring at zero. Say so when the state has springs."""
+        if self.contact_on and len(state.contact_springs) and np.any(state.contact_springs != 0.0):
+            warnings.warn(f"the LAMMPS engine starts the frictional run with zero tangential springs: the state's "
+                          f"{len(state.contact_pairs)} stored contact springs are not transferred (LAMMPS's "
+                          f"contact history cannot be set from outside); use the native engine to continue a "
+                          f"frictional run bit for bit", RuntimeWarning, stacklevel=3)
+
+    def _drop_history(self, state: State) -> None:
+        """The springs LAMMPS built cannot be read back either: the state leaves with no stored contact history
+        (s = 0, what a later run starts from), never with the stale history it came with."""
+        if len(state.contact_pairs) or len(state.contact_springs):
+            state.contact_pairs = np.zeros((0, 2), dtype=np.int64)
+            state.contact_springs = np.zeros((0, 3))
 
     def _segments(self, start: int, end: int, ce: int) -> list[int]:
         seg = self.segment
