@@ -96,8 +96,12 @@ def test_deck_lists_the_contact_first_with_explicit_kt():
     cmds = eng.setup_commands(st, lmp.Units.for_box(st.box.lz))
     style = next(c for c in cmds if c.startswith("pair_style"))
     k = cfg.contact_stiffness
-    assert style.startswith(f"pair_style hybrid/overlay gran/hooke/history {k!r} {k!r} 0.0 0.0 0.7 0 lubricate")
+    # hybrid/scaled: every style at 1 but the normal-contact probe (harmonic/cut, only read for the stress split)
+    assert style.startswith(f"pair_style hybrid/scaled 1.0 gran/hooke/history {k!r} {k!r} 0.0 0.0 0.7 0 "
+                            f"1.0 lubricate ")
+    assert style.endswith(" 0.0 harmonic/cut")
     assert "yukawa" not in style  # the contact replaces the repulsion
+    assert f"pair_coeff * * harmonic/cut {0.5 * k!r} {lmp.Units.for_box(st.box.lz).s!r}" in cmds
 
 
 @pytest.mark.parametrize("name,settings", [("contact", CONTACT), ("all", ALL)])
@@ -188,8 +192,8 @@ def _trajectories_mu0():
 
 
 def test_thermo_contact_columns_match_native():
-    """The thermo row of step 60: contact stress (normal + tangential together: compute pressure cannot split
-    gran/hooke/history), contacts, max and mean overlap agree with the lagged native engine at that step."""
+    """The thermo row of step 60: the contact (normal) and friction (tangential) stresses, contacts, max and mean
+    overlap agree with the lagged native engine at that step (sliding_fraction is not available: NaN)."""
     cfg = config(mu=0.05)
     st0, ref, eng, st, obs = _trajectories(0.05)
     row = obs.rows[-1]
@@ -200,10 +204,9 @@ def test_thermo_contact_columns_match_native():
     probe.box.strain -= cfg.shear.rate * cfg.run.timestep  # LAMMPS's tilt lag
     eng.compute_forces(probe, 60, want_virial=True, update_history=False)
     nat = eng.observables(ref)
-    both = nat["sigma_xz_contact"] + nat["sigma_xz_friction"]
     assert abs(nat["sigma_xz_friction"]) > 1e-3 * abs(nat["sigma_xz_contact"])
-    assert row["sigma_xz_contact"] == pytest.approx(both, rel=1e-10)
-    assert row["sigma_xz_friction"] == 0.0
+    for key in ("sigma_xz_contact", "sigma_xz_friction", "pressure_contact", "pressure_friction"):
+        assert row[key] == pytest.approx(nat[key], rel=1e-10, abs=1e-12 * abs(nat["pressure_contact"])), key
     # (lubrication is not compared here: LAMMPS evaluated it with the half-step velocities, ref has full-step ones)
     assert row["contacts"] == nat["contacts"]
     assert row["max_overlap"] == pytest.approx(nat["max_overlap"], rel=1e-9)
@@ -256,3 +259,28 @@ def test_stored_springs_are_not_transferred_and_are_dropped():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         LammpsEngine(cfg, settings=ALL, kT=0.0).run(st, 2, Collector(2, 2, 2))  # none stored: no warning
+
+
+def test_frictional_run_directory_through_simulation(tmp_path):
+    """simulation.run with run.engine = "lammps" and friction: thermo.csv with the contact columns, trajectory.gsd
+    with the per-particle stress (pair part lubrication + contacts as one), a checkpoint without springs."""
+    from densesusp.io.thermo import read_thermo
+    from densesusp.simulation import run
+
+    cfg = config(mu=0.05).replace(run__engine="lammps", run__steps=40, run__sample_every=20,
+                                  run__trajectory_every=20, run__checkpoint_every=40, run__progress=False)
+    st = dense_state()
+    final = run(cfg, tmp_path, from_state=st, prepare_log=lambda *a: None)
+    assert final.step == 40
+    thermo = read_thermo(tmp_path / "thermo.csv")
+    assert list(thermo["step"]) == [20, 40]
+    assert np.all(np.asarray(thermo["contacts"]) > 100)
+    assert np.all(np.asarray(thermo["max_overlap"]) < 0.05)
+    assert np.all(np.isfinite(thermo["viscosity"]))
+    import gsd.hoomd
+
+    with gsd.hoomd.open(tmp_path / "trajectory.gsd") as f:
+        log = f[-1].log
+        assert "particles/densesusp/stress_xz_pair" in log
+        assert log["particles/densesusp/stress"].shape == (N, 9)
+    assert State.load(tmp_path / "checkpoint.npz").contact_pairs.shape == (0, 2)

@@ -299,6 +299,13 @@ class LammpsEngine:
                           f"{_fmt(self.kT * s * s)} {self.seed(state)} {flaghi} 0")
             coeffs.append("pair_coeff * * brownian")
             names.append("brownian")
+        if self.contact_on:
+            # a probe of the normal (Hookean) part alone, scaled by 0 in hybrid/scaled: it adds no force, torque
+            # or per-atom stress, but its own global virial (read by compute pressure ... pair/hybrid) is the
+            # normal contact virial. harmonic/cut: E = K (r_c − r)², F = 2 K (r_c − r) = k δ with K = k/2, r_c = d.
+            styles.append("harmonic/cut")
+            coeffs.append(f"pair_coeff * * harmonic/cut {_fmt(0.5 * self.config.contact_stiffness)} {_fmt(s)}")
+            names.append("harmonic/cut")
         if not styles:
             styles.append(f"zero {_fmt(r_out)}")
             coeffs.append("pair_coeff * * zero")
@@ -309,7 +316,7 @@ class LammpsEngine:
             f"# model -> LAMMPS: length x {s!r}, velocity x s, force x s, torque x s^2, stress*volume x s^2",
             "units lj", "atom_style sphere", "atom_modify map array", "boundary p p p", "dimension 3",
             "comm_modify vel yes", "newton on",
-            "pair_style hybrid/overlay " + " ".join(styles),
+            self._pair_style_command(styles, names),
             f"read_data {data}",
             *coeffs,
             "set type 1 mass 1.0",
@@ -337,7 +344,8 @@ class LammpsEngine:
             self.law_computes["brownian"] = "pbro"
         if "gran/hooke/history" in names:
             # normal and tangential parts together (compute pressure cannot split a sub-style); contacts per atom
-            cmds.append("compute pcon all pressure NULL pair/hybrid gran/hooke/history")
+            cmds.append("compute pcon all pressure NULL pair/hybrid harmonic/cut")
+            cmds.append("compute pgran all pressure NULL pair/hybrid gran/hooke/history")
             cmds.append("compute ncon all contact/atom")
             cmds.append("compute ncsum all reduce sum c_ncon")
             # centre distances of the pairs in contact (r < a_i + a_j), each pair once: max and mean overlap
@@ -345,11 +353,19 @@ class LammpsEngine:
             cmds.append("compute cdmin all reduce min c_cdist inputs local")
             cmds.append("compute cdsum all reduce sum c_cdist inputs local")
             self.law_computes["contact"] = "pcon"
+            self.law_computes["friction"] = "pgran"  # normal + tangential: friction = this − contact (row)
         if "yukawa/colloid" in names:
             cmds.append("compute pyuk all pressure NULL pair/hybrid yukawa/colloid")
             cmds.append("compute syuk all stress/tally all")
             self.law_computes["repulsion"] = "pyuk"
         return cmds
+
+    @staticmethod
+    def _pair_style_command(styles: list[str], names: list[str]) -> str:
+        if "harmonic/cut" in names:  # friction: every style at scale 1 except the normal-contact probe at 0
+            return "pair_style hybrid/scaled " + " ".join(
+                f"{0.0 if name == 'harmonic/cut' else 1.0} {style}" for style, name in zip(styles, names))
+        return "pair_style hybrid/overlay " + " ".join(styles)
 
     def output_commands(self, start: int, end: int, sample_every: int, trajectory_every: int,
                         checkpoint_every: int) -> list[str]:
@@ -756,13 +772,15 @@ class _OutputReader:
         sl = n * stresslet_tensor(eta0, e.rate) if e.settings.drag else np.zeros((3, 3))
         parts = {name: np.zeros((3, 3)) for name in FORCE_LAWS}
         lammps_volume = volume * s**3
-        for law in ("brownian", "repulsion", "contact"):
+        for law in ("brownian", "repulsion", "contact", "friction"):
             if law in e.law_computes:
                 # compute pressure: P = −σ (a pressure in LAMMPS units) → σ × V in model units
                 parts[law] = -tensor(six(law)) * lammps_volume / s2
-        # with friction `contact` holds the normal and the tangential (friction) parts together: compute pressure
-        # cannot split gran/hooke/history, so `friction` stays 0 (docs/lammps_engine.md, Friction)
-        parts["lubrication"] = virial_total - sl - parts["brownian"] - parts["repulsion"] - parts["contact"]
+        if "friction" in e.law_computes:
+            # gran/hooke/history gives normal + tangential together; the normal part is the harmonic/cut probe's
+            parts["friction"] = parts["friction"] - parts["contact"]
+        parts["lubrication"] = (virial_total - sl - parts["brownian"] - parts["repulsion"] - parts["contact"]
+                                - parts["friction"])
         parts["stresslet"] = sl
         parts["kinetic"] = kinetic
         total = (virial_total + kinetic) / volume
