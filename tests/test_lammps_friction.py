@@ -175,6 +175,13 @@ def test_trajectory_matches_lagged_native_to_roundoff(mu):
     assert rel(st.velocities, ref.velocities) < 1e-10
     assert rel(st.omegas, ref.omegas) < 1e-10
     assert obs.rows[-1]["contacts"] == c["contacts"]
+    # the per-particle stress of the frame sums to the thermo σ_xz (the zero-scaled probe adds no per-atom stress)
+    (step, particle), row = obs.frames[-1], obs.rows[-1]
+    assert step == 60
+    assert particle["stress"][:, 0, 2].sum() / st.box.volume == pytest.approx(row["sigma_xz"], rel=1e-9)
+    pair = particle["stress_xz_pair"].sum() / st.box.volume
+    parts = row["sigma_xz_lubrication"] + row["sigma_xz_contact"] + row["sigma_xz_friction"]
+    assert pair == pytest.approx(parts, rel=1e-9)
 
 
 def test_trajectory_depends_on_friction():
