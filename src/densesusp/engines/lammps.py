@@ -25,6 +25,17 @@ Model → LAMMPS (shared/LAMMPS.md):
 * **Defect 4** (stresslet missing from the global pressure): every stress in the thermo rows is a sum of
   ``compute stress/atom`` (which has it) or of ``compute pressure NULL pair/hybrid <style>`` (which has it too);
   the thermo ``pxz`` is never used.
+* **Friction** (``model.friction``, docs/lammps_engine.md "Friction"): ``gran/hooke/history k k 0 0 μ 0`` (Kt = Kn
+  written out, no damping) replaces yukawa/colloid and is listed first (defect 2); k is unscaled by the L_z = 1
+  unit (F = k δ: δ × s gives F × s). The style becomes ``hybrid/scaled`` with every sub-style at 1 and a probe
+  ``harmonic/cut`` (K = k/2, r_c = d) at 0: it adds nothing to forces, torques or per-atom stress, but its own
+  virial (``compute pressure NULL pair/hybrid harmonic/cut``) is the normal contact stress, which splits the
+  gran/hooke/history stress into ``contact`` (normal) and ``friction`` (tangential). Contacts and overlaps come from
+  ``compute contact/atom`` and ``pair/local dist cutoff radius``; ``sliding_fraction`` is NaN and frames carry
+  ``stress_xz_pair`` (no per-particle split). LAMMPS's contact history cannot be set from or read back into the
+  State: a LAMMPS frictional run starts with zero springs (warned when the state has some) and leaves the state
+  without stored contacts. LAMMPS does not advance the springs at the setup call of a ``run`` (as the native
+  ``start``).
 * The streaming profile of ``fix deform`` is u_x = γ̇ (z − z_lo) with z_lo = 0 in the data file, as our u∞.
 * LAMMPS evaluates the forces of step n+1 with the tilt of step n (``fix deform`` updates the box at the end of a
   step); the native engine advances the strain before its force call. The one-step lag is physically irrelevant
