@@ -221,20 +221,21 @@ def test_thermo_contact_columns_match_native():
     assert math.isnan(row["sliding_fraction"])
 
 
-def test_segmented_run_does_not_update_springs_twice(tmp_path):
-    """Contact law only (no velocity-dependent force): a run cut into 3 `run` commands (each with a setup force
-    call, which must not advance the springs) gives the uninterrupted trajectory."""
+@pytest.mark.parametrize("name,settings", [("contact", CONTACT), ("all", ALL)])
+def test_segmented_run_does_not_update_springs_twice(tmp_path, name, settings):
+    """A run cut into 9 `run … pre no` commands (7 steps each; a segment start must not advance the springs) gives
+    the uninterrupted trajectory, contact law alone and with lubrication + drag."""
     cfg = config(mu=0.05)
     out = {}
-    for seg in (None, 20):
+    for seg in (None, 7):
         st = dense_state()
-        LammpsEngine(cfg, settings=CONTACT, kT=0.0, segment=seg, workdir=tmp_path / str(seg)).run(
+        LammpsEngine(cfg, settings=settings, kT=0.0, segment=seg, workdir=tmp_path / str(seg)).run(
             st, 60, Collector(20, 60, 1000))
         out[seg] = st
-    ref, _ = lagged_native_run(cfg, dense_state(), CONTACT, 60)
-    assert np.abs(out[20].positions - out[None].positions).max() < 1e-13
-    assert rel(out[20].velocities, out[None].velocities) < 1e-12
-    assert rel(out[20].omegas, out[None].omegas) < 1e-12
+    ref, _ = lagged_native_run(cfg, dense_state(), settings, 60)
+    assert np.abs(out[7].positions - out[None].positions).max() < 1e-13
+    assert rel(out[7].velocities, out[None].velocities) < 1e-12
+    assert rel(out[7].omegas, out[None].omegas) < 1e-12
     assert rel(out[None].omegas, ref.omegas) < 1e-10
     assert np.abs(out[None].omegas - dense_state().omegas).max() > 1e-3  # the springs turned the spheres
 
@@ -291,3 +292,29 @@ def test_frictional_run_directory_through_simulation(tmp_path):
         assert "particles/densesusp/stress_xz_pair" in log
         assert log["particles/densesusp/stress"].shape == (N, 9)
     assert State.load(tmp_path / "checkpoint.npz").contact_pairs.shape == (0, 2)
+
+
+def test_history_survives_lammps_reneighboring(tmp_path):
+    """A skin of 2e-4 d makes LAMMPS rebuild its lists (and move the history, fix NEIGH_HISTORY) every few steps:
+    the 60-step trajectory still agrees with the native engine to round-off."""
+    cfg = config(mu=0.05).replace(run__skin=2e-4)
+    st0 = dense_state()
+    ref, eng = lagged_native_run(cfg, st0, ALL, 60)
+    st = st0.copy()
+    lammps = LammpsEngine(cfg, settings=ALL, kT=0.0, workdir=tmp_path, segment=30)
+    builds = []
+
+    class Counting(Collector):
+        def on_sample(self, state, row):
+            builds.append(lammps.lmp.get_thermo("nbuild"))  # the in-process instance, between segments
+
+    lammps.run(st, 60, Counting(30, 60, 1000))
+    assert builds[-1] >= 5, builds
+    # LAMMPS rebuilds once an atom has moved skin/2 (the affine flow included): here many times over
+    moved = np.abs(ref.positions - st0.positions)
+    moved = np.minimum(moved, ref.box.lengths - moved).max()
+    assert moved > 10 * 0.5 * cfg.run.skin, moved
+    assert eng.contact_observables()["sliding_fraction"] > 0.2
+    assert np.abs(st.positions - ref.positions).max() < 1e-12
+    assert rel(st.velocities, ref.velocities) < 1e-10
+    assert rel(st.omegas, ref.omegas) < 1e-10
