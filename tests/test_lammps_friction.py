@@ -318,3 +318,16 @@ def test_history_survives_lammps_reneighboring(tmp_path):
     assert np.abs(st.positions - ref.positions).max() < 1e-12
     assert rel(st.velocities, ref.velocities) < 1e-10
     assert rel(st.omegas, ref.omegas) < 1e-10
+
+
+def test_brownian_frictional_run_is_finite():
+    """The full model (Brownian on, kT = 1): finite rows with the contact columns and a Brownian part."""
+    st = dense_state()
+    obs = Collector(50, 1000, 1000)
+    LammpsEngine(config(), kT=1.0, settings=ForceSettings(lubrication=True, brownian=True, repulsion=True,
+                                                            drag=True)).run(st, 200, obs)
+    row = obs.rows[-1]
+    assert row["step"] == 200 and row["contacts"] > 100 and row["max_overlap"] < 0.06
+    assert all(np.isfinite(row[k]) for k in ("viscosity", "temperature", "sigma_xz_contact", "sigma_xz_friction",
+                                             "sigma_xz_brownian", "sigma_xz_lubrication"))
+    assert row["sigma_xz_brownian"] != 0.0 and row["sigma_xz_friction"] != 0.0
