@@ -295,6 +295,7 @@ def test_rest_pressure_matches_verlet(prepared_045):
                 p.append(row["pressure"] - row["pressure_brownian"])  # the Brownian virial: zero mean, ∝ 1/Δt noise
                 t.append(row["temperature"])
         results[integ] = (_mean_and_error(p), np.mean(t))
+    print("rest pressure (mean, error), T:", results)
     (pe, se), te = results["verlet"]
     (pi, si), ti = results["implicit"]
     assert abs(pi - pe) < 3 * math.hypot(se, si) + 0.02 * abs(pe), results
@@ -332,5 +333,6 @@ def test_sheared_viscosity_matches_verlet():
                 eta.append(eng.observables(st)["viscosity"])
             k += 1
         out[integ] = _mean_and_error(eta, blocks=10)
+    print("viscosity (mean, error):", out)
     (ee, se), (ei, si) = out["verlet"], out["implicit"]
     assert abs(ee - ei) < 3 * math.hypot(se, si) + 0.05 * abs(ee), out
