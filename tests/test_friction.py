@@ -320,7 +320,7 @@ def test_newton_third_law_torques_and_stress_with_friction_dense():
     d = np.array([minimum_image(*row, st.box.lx, st.box.ly, st.box.lz, st.box.shift)[:3] for row in d])
     r = np.linalg.norm(d, axis=1)
     nvec = d / r[:, None]
-    np.testing.assert_allclose(c["overlap"], 1.0 - r, rtol=1e-12)
+    np.testing.assert_allclose(c["overlap"], 1.0 - r, rtol=1e-12, atol=4e-16)  # 1 − r: ulps of r (fastmath)
     fi = -c["normal_force"][:, None] * nvec + c["tangential_force"]
     force = np.zeros_like(st.positions)
     np.add.at(force, i, fi)

@@ -73,7 +73,7 @@ import numpy as np
 from numba import njit, prange
 
 from .forces import pair as pairmod
-from .forces.lubrication import resistances
+from .forces.lubrication import lubrication_pair, resistances
 from .integrate import kick_drift
 from .neighbors import minimum_image
 from .rng import counter_key, unit_uniform
@@ -121,30 +121,8 @@ def build_pairs(pos, row_start, neighbors, lx, ly, lz, shift, a, eta0, xi_in, r_
 @njit(inline="always", cache=True)
 def _pair_action(nx, ny, nz, a_sq, a_sh, a_pu, a, x, i, j):
     """Force on i, torque on i, torque on j of the linear lubrication law at velocities x (no affine terms)."""
-    sx = x[i, 3] + x[j, 3]
-    sy = x[i, 4] + x[j, 4]
-    sz = x[i, 5] + x[j, 5]
-    ux = x[j, 0] - x[i, 0] - a * (sy * nz - sz * ny)
-    uy = x[j, 1] - x[i, 1] - a * (sz * nx - sx * nz)
-    uz = x[j, 2] - x[i, 2] - a * (sx * ny - sy * nx)
-    un = ux * nx + uy * ny + uz * nz
-    vtx = ux - un * nx
-    vty = uy - un * ny
-    vtz = uz - un * nz
-    fx = a_sq * un * nx + a_sh * vtx
-    fy = a_sq * un * ny + a_sh * vty
-    fz = a_sq * un * nz + a_sh * vtz
-    tsx = a * a_sh * (ny * vtz - nz * vty)
-    tsy = a * a_sh * (nz * vtx - nx * vtz)
-    tsz = a * a_sh * (nx * vty - ny * vtx)
-    dwx = x[j, 3] - x[i, 3]
-    dwy = x[j, 4] - x[i, 4]
-    dwz = x[j, 5] - x[i, 5]
-    dwn = dwx * nx + dwy * ny + dwz * nz
-    tpx = a_pu * (dwx - dwn * nx)
-    tpy = a_pu * (dwy - dwn * ny)
-    tpz = a_pu * (dwz - dwn * nz)
-    return fx, fy, fz, tsx + tpx, tsy + tpy, tsz + tpz, tsx - tpx, tsy - tpy, tsz - tpz
+    return lubrication_pair(nx, ny, nz, 0.0, x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2],
+                            x[i, 3], x[i, 4], x[i, 5], x[j, 3], x[j, 4], x[j, 5], a, 0.0, a_sq, a_sh, a_pu)
 
 
 @njit(parallel=True, cache=True)
@@ -319,27 +297,9 @@ def _pair_action6(nx, ny, nz, a_sq, a_sh, a_pu, a, v0, v1, v2, w0, w1, w2, sgn):
 
     ``sgn`` = +1: j moves with (v, w) and i is at rest; −1: i moves with (v, w) and j is at rest.
     """
-    ux = sgn * v0 - a * (w1 * nz - w2 * ny)
-    uy = sgn * v1 - a * (w2 * nx - w0 * nz)
-    uz = sgn * v2 - a * (w0 * ny - w1 * nx)
-    un = ux * nx + uy * ny + uz * nz
-    vtx = ux - un * nx
-    vty = uy - un * ny
-    vtz = uz - un * nz
-    fx = a_sq * un * nx + a_sh * vtx
-    fy = a_sq * un * ny + a_sh * vty
-    fz = a_sq * un * nz + a_sh * vtz
-    tsx = a * a_sh * (ny * vtz - nz * vty)
-    tsy = a * a_sh * (nz * vtx - nx * vtz)
-    tsz = a * a_sh * (nx * vty - ny * vtx)
-    dwx = sgn * w0
-    dwy = sgn * w1
-    dwz = sgn * w2
-    dwn = dwx * nx + dwy * ny + dwz * nz
-    tpx = a_pu * (dwx - dwn * nx)
-    tpy = a_pu * (dwy - dwn * ny)
-    tpz = a_pu * (dwz - dwn * nz)
-    return fx, fy, fz, tsx + tpx, tsy + tpy, tsz + tpz, tsx - tpx, tsy - tpy, tsz - tpz
+    if sgn > 0:
+        return lubrication_pair(nx, ny, nz, 0.0, v0, v1, v2, 0.0, 0.0, 0.0, w0, w1, w2, a, 0.0, a_sq, a_sh, a_pu)
+    return lubrication_pair(nx, ny, nz, 0.0, -v0, -v1, -v2, w0, w1, w2, 0.0, 0.0, 0.0, a, 0.0, a_sq, a_sh, a_pu)
 
 
 @njit(parallel=True, cache=True)

@@ -72,7 +72,7 @@ def pair_forces(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, 
                  want_virial, virial_buf, want_particle, particle_buf, springs, flags, overlaps, update_history)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
 def _pair_kernel(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
                  force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
                  springs, flags, overlaps, update_history):
