@@ -140,3 +140,25 @@ def test_blow_up_is_diagnosed_not_nan(small_prepared):
     with pytest.raises(SimulationUnstable, match=r"step \d+.*closest pair \(\d+, \d+\) at surface gap .*try run.timestep"):
         for _ in range(2000):
             eng.step(st)
+
+
+def test_verlet_list_stays_complete_under_shear(small_prepared):
+    """The list criterion (peculiar displacement + |Δγ| r_c) never misses a pair: forces from the running list equal
+    those from a list built afresh, along a sheared run with many Lees–Edwards face crossings and box flips."""
+    rate, dt = 10.0, 5e-5
+    cfg = base_config(system__n_particles=500, shear__rate=rate, run__timestep=dt)
+    st = small_prepared.copy()
+    st.impose_shear_rate(rate)
+    eng = NativeEngine(cfg, threads=1, kT=0.0, rate=rate)
+    fresh = NativeEngine(cfg, threads=1, kT=0.0, rate=rate)
+    eng.start(st)
+    for k in range(1200):  # strain 0.6: several flips of the tilt, far more than skin / (Δγ r_c) per build
+        eng.step(st)
+        if k % 25 == 0:
+            saved = eng.force.copy(), eng.torque.copy()
+            eng.compute_forces(st, st.step)
+            fresh.start(st)
+            np.testing.assert_allclose(eng.force, fresh.force, rtol=0, atol=1e-12 * np.abs(fresh.force).max())
+            np.testing.assert_allclose(eng.torque, fresh.torque, rtol=0, atol=1e-12 * np.abs(fresh.torque).max())
+            eng.force[:], eng.torque[:] = saved
+    assert 3 <= eng.verlet.builds < 1200 // 10  # it does rebuild, and not every few steps

@@ -213,7 +213,7 @@ class NativeEngine:
         limit = 0.1 + self.rate * lz * self.dt
         if not step_disp < limit:
             self._diagnose(state, step_disp)
-        if self.verlet.needs_rebuild(total_disp, box.strain, lz):
+        if self.verlet.needs_rebuild(total_disp, box.strain):
             self.rebuild(state)
         self.compute_forces(state, state.step, want_virial, want_particle)
         kick(state.velocities, state.omegas, self.force, self.torque, self.dt, 1.0 / MASS, 1.0 / INERTIA)

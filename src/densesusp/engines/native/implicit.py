@@ -621,7 +621,7 @@ class ImplicitIntegrator:
         limit = 0.1 + eng.rate * lz * dt
         if not step_disp < limit:
             eng._diagnose(state, step_disp)
-        if eng.verlet.needs_rebuild(total_disp, box.strain, lz):
+        if eng.verlet.needs_rebuild(total_disp, box.strain):
             eng.rebuild(state)
         self.prepare(state)
         exact = self.exact_kT and eng.kT > 0 and eng.settings.brownian

@@ -6,7 +6,8 @@
     4. v^{n+1} = v^{n+½} + (Δt/2m) F^{n+1},  likewise ω
 
 The drift kernel also accumulates each particle's displacement since the last neighbour-list build and returns
-the largest displacement of this step (blow-up check) and since the build (list criterion).
+the largest displacement of this step (blow-up check) and the largest *peculiar* displacement (relative to the
+affine flow, r − ∫γ̇ z dt x̂; continuous across the Lees–Edwards faces) since the build (list criterion).
 """
 
 import math
@@ -28,7 +29,7 @@ def kick_drift(pos, vel, omg, force, torque, disp, dt, inv_mass, inv_inertia, lx
         dx = dt * vel[i, 0]
         dy = dt * vel[i, 1]
         dz = dt * vel[i, 2]
-        disp[i, 0] += dx
+        disp[i, 0] += dx - dt * rate * pos[i, 2]  # peculiar: relative to the affine flow (list criterion)
         disp[i, 1] += dy
         disp[i, 2] += dz
         x = pos[i, 0] + dx

@@ -8,9 +8,12 @@ all-pairs search.
 
 The Verlet list holds each pair once (i < j, CSR rows) within ``r_c = r_cut + skin``. It stays valid while
 
-    2 max_i |Δr_i| + |Δγ| Lz < skin
+    2 max_i |Δr'_i| + |Δγ| r_c < skin
 
-(particle displacements since the build, plus the change of the Lees–Edwards offset between images).
+with Δr' the peculiar displacement since the build (relative to the affine flow). In the image frame a pair's
+separation changes by Δr'_j − Δr'_i plus the relative affine displacement ∫γ̇ d_z dt x̂, and only pairs with
+|d_z| < r_c can come within the cutoff, so the affine part is at most |Δγ| r_c — for every pair, across the
+Lees–Edwards faces too (a criterion on the image offset, |Δγ| Lz, would rebuild Lz/r_c times more often).
 Separations are re-imaged at every force evaluation, so the image a pair interacts through may change.
 """
 
@@ -157,10 +160,12 @@ class VerletList:
     def n_pairs(self) -> int:
         return 0 if self.row_start is None else int(self.row_start[-1])
 
-    def needs_rebuild(self, max_displacement: float, strain: float, lz: float) -> bool:
+    def needs_rebuild(self, max_displacement: float, strain: float) -> bool:
+        """``max_displacement``: the largest peculiar displacement since the build (module docstring)."""
         if self.row_start is None:
             return True
-        return 2.0 * max_displacement + abs(strain - self.strain_at_build) * lz >= self.skin
+        reach = self.cutoff + self.skin
+        return 2.0 * max_displacement + abs(strain - self.strain_at_build) * reach >= self.skin
 
     def build(self, pos, box) -> None:
         self.row_start, self.neighbors = build_half_list(pos, box.lx, box.ly, box.lz, box.shift,
