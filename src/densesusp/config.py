@@ -294,7 +294,9 @@ class RunConfig:
                 raise ConfigError(f"unknown key(s) {sorted(bad)} in [{f.name}]: allowed are {sorted(allowed)}")
             typed = {}
             for key, value in values.items():
-                typed[key] = _coerce(f"{f.name}.{key}", value, allowed[key])
+                field_type = allowed[key].type
+                kind = field_type if isinstance(field_type, str) else getattr(field_type, "__name__", str(field_type))
+                typed[key] = _coerce(f"{f.name}.{key}", value, kind)
             kwargs[f.name] = section_cls(**typed)
         return cls(**kwargs).validate()
 
@@ -321,15 +323,13 @@ class RunConfig:
         return RunConfig.from_dict(data)
 
 
-def _coerce(name: str, value: Any, f: dataclasses.Field) -> Any:
-    kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+def _coerce(name: str, value: Any, kind: str) -> Any:
+    """``value`` checked against the annotation ``kind`` ("bool", "int", "float", "str", "list[float]", ...)."""
     if kind.startswith("list["):
         inner = kind[5:-1]
         if not isinstance(value, list):
             raise ConfigError(f"{name} = {value!r} is not allowed: a list of {inner} values")
-        dummy = dataclasses.field()
-        dummy.type = inner
-        return [_coerce(f"{name}[{k}]", v, dummy) for k, v in enumerate(value)]
+        return [_coerce(f"{name}[{k}]", v, inner) for k, v in enumerate(value)]
     if kind == "bool":
         if not isinstance(value, bool):
             raise ConfigError(f"{name} = {value!r} is not allowed: true or false")
