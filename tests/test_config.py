@@ -50,3 +50,16 @@ def test_resolved_config_round_trips(tmp_path):
     c = RunConfig().replace(shear__rate=1.0, run__timestep=1e-4, model__friction=True)
     c.write(tmp_path / "config.toml")
     assert RunConfig.load(tmp_path / "config.toml").to_dict() == c.to_dict()
+
+
+def test_sweep_lists_are_typed_and_validated(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('[sweep]\nrates = [1, "x"]\n')
+    with pytest.raises(ConfigError, match=r"sweep\.rates\[1\] = 'x' is not allowed: a number"):
+        RunConfig.load(p)
+    p.write_text("[sweep]\nrates = [1.0, 10.0]\nstrains = [1.0]\n")
+    with pytest.raises(ConfigError, match="one positive value per rate"):
+        RunConfig.load(p)
+    p.write_text("[sweep]\nrates = [1.0, 10.0]\nfriction = [false, true]\n")
+    c = RunConfig.load(p)
+    assert c.sweep.rates == [1.0, 10.0] and c.sweep.timestep(1, True) == 2e-5 and c.sweep.timestep(0, False) == 1e-4
