@@ -40,3 +40,24 @@ def dense_state(n=400, phi=0.5, seed=3, strain=0.0, rate=1.0):
 @pytest.fixture
 def config():
     return base_config()
+
+
+# shared by the engine cross-checks (tests/test_lammps_*.py)
+def rel(a, b) -> float:
+    return float(np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1e-300))
+
+
+class Collector:
+    def __init__(self, sample_every, trajectory_every, checkpoint_every):
+        self.sample_every, self.trajectory_every, self.checkpoint_every = (sample_every, trajectory_every,
+                                                                           checkpoint_every)
+        self.rows, self.frames, self.checkpoints = [], [], []
+
+    def on_sample(self, state, row):
+        self.rows.append(dict(row))
+
+    def on_frame(self, state, particle=None, contacts=None):
+        self.frames.append((state.step, state.strain, state.positions.copy(), particle))
+
+    def on_checkpoint(self, state, forces=None):
+        self.checkpoints.append((state.step, state.strain, state.positions.copy(), state.velocities.copy()))

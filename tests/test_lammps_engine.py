@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import Collector, rel
 
 from densesusp.config import RunConfig
 from densesusp.state import State, fcc_lattice_state
@@ -51,26 +52,6 @@ def sheared_state(n=500, phi=0.5, seed=3, rate=1.0, affine=0.03, jitter=0.015) -
 def config(n=500, phi=0.5, rate=1.0, dt=1e-4, **over) -> RunConfig:
     return RunConfig().replace(system__n_particles=n, system__volume_fraction=phi, shear__rate=rate,
                                run__timestep=dt, **over)
-
-
-def rel(a, b) -> float:
-    return float(np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1e-300))
-
-
-class Collector:
-    def __init__(self, sample_every, trajectory_every, checkpoint_every):
-        self.sample_every, self.trajectory_every, self.checkpoint_every = (sample_every, trajectory_every,
-                                                                           checkpoint_every)
-        self.rows, self.frames, self.checkpoints = [], [], []
-
-    def on_sample(self, state, row):
-        self.rows.append(dict(row))
-
-    def on_frame(self, state, particle=None, contacts=None):
-        self.frames.append((state.step, state.strain, state.positions.copy(), particle))
-
-    def on_checkpoint(self, state, forces=None):
-        self.checkpoints.append((state.step, state.strain, state.positions.copy(), state.velocities.copy()))
 
 
 # --------------------------------------------------------------------------------------------- one evaluation

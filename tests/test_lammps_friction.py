@@ -18,6 +18,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import Collector, rel
 
 from densesusp.config import RunConfig
 from densesusp.state import State, fcc_lattice_state
@@ -59,26 +60,6 @@ def config(mu=1.0, rate=1.0, dt=2e-5) -> RunConfig:
     # the box comes from the state: the configured φ only has to be valid
     return RunConfig().replace(system__n_particles=N, system__volume_fraction=0.5, shear__rate=rate,
                                run__timestep=dt, model__friction=True, model__friction_coefficient=mu)
-
-
-def rel(a, b) -> float:
-    return float(np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1e-300))
-
-
-class Collector:
-    def __init__(self, sample_every, trajectory_every, checkpoint_every):
-        self.sample_every, self.trajectory_every, self.checkpoint_every = (sample_every, trajectory_every,
-                                                                           checkpoint_every)
-        self.rows, self.frames, self.checkpoints = [], [], []
-
-    def on_sample(self, state, row):
-        self.rows.append(dict(row))
-
-    def on_frame(self, state, particle=None, contacts=None):
-        self.frames.append((state.step, particle))
-
-    def on_checkpoint(self, state, forces=None):
-        self.checkpoints.append(state.step)
 
 
 def test_dense_state_has_small_overlaps():
@@ -176,7 +157,7 @@ def test_trajectory_matches_lagged_native_to_roundoff(mu):
     assert rel(st.omegas, ref.omegas) < 1e-10
     assert obs.rows[-1]["contacts"] == c["contacts"]
     # the per-particle stress of the frame sums to the thermo σ_xz (the zero-scaled probe adds no per-atom stress)
-    (step, particle), row = obs.frames[-1], obs.rows[-1]
+    (step, _, _, particle), row = obs.frames[-1], obs.rows[-1]
     assert step == 60
     assert particle["stress"][:, 0, 2].sum() / st.box.volume == pytest.approx(row["sigma_xz"], rel=1e-9)
     pair = particle["stress_xz_pair"].sum() / st.box.volume
