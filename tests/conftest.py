@@ -3,7 +3,7 @@ import pytest
 
 from densesusp.box import LeesEdwardsBox
 from densesusp.config import RunConfig
-from densesusp.state import State
+from densesusp.state import State, fcc_lattice_state
 
 
 def two_sphere_state(separation, direction=(0.0, 0.0, 1.0), box_length=10.0, strain=0.0, center=(5.0, 5.0, 5.0)):
@@ -23,8 +23,6 @@ def base_config(**over):
 
 def dense_state(n=400, phi=0.5, seed=3, strain=0.0, rate=1.0):
     """A dense random-ish state: jittered fcc sites, affine velocities plus noise, random spins."""
-    from densesusp.state import fcc_lattice_state
-
     st = fcc_lattice_state(n, phi, seed)
     rng = np.random.default_rng(seed)
     st.positions += rng.normal(scale=0.015, size=st.positions.shape)
@@ -61,3 +59,22 @@ class Collector:
 
     def on_checkpoint(self, state, forces=None):
         self.checkpoints.append((state.step, state.strain, state.positions.copy(), state.velocities.copy()))
+
+
+def sheared_lattice_state(n=500, phi=0.5, seed=3, rate=1.0, affine=0.03, jitter=0.015) -> State:
+    """A dense state at strain 1/cells + ``affine`` without overlaps: jittered fcc (a shift of one cell, Lz/cells, is
+    a lattice translation, so the Lees–Edwards images stay consistent), x += affine z, affine velocities plus noise,
+    random spins."""
+    st = fcc_lattice_state(n, phi, seed)
+    rng = np.random.default_rng(seed)
+    st.positions += rng.normal(scale=jitter, size=st.positions.shape)
+    st.positions[:, 0] += affine * st.positions[:, 2]
+    cells = int(np.ceil((n / 4.0) ** (1.0 / 3.0) - 1e-9))
+    st.box.strain = 1.0 / cells + affine
+    st.velocities = rng.normal(size=(n, 3))
+    st.velocities[:, 0] += rate * st.positions[:, 2]
+    st.omegas = rng.normal(size=(n, 3))
+    st.box.wrap(st.positions, st.velocities, rate)
+    st.seed = seed
+    st.shear_rate = rate  # the velocities already carry the affine flow
+    return st

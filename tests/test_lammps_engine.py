@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 import pytest
-from conftest import Collector, rel
+from conftest import Collector, rel, sheared_lattice_state
 
 from densesusp.config import RunConfig
-from densesusp.state import State, fcc_lattice_state
+from densesusp.state import State
 
 lmp = pytest.importorskip("densesusp.engines.lammps")
 if not lmp.available():  # pragma: no cover
@@ -30,23 +30,7 @@ UPPER = np.triu_indices(3)  # LAMMPS keeps xx yy zz xy xz yz (r_x F_y, r_x F_z, 
 
 
 def sheared_state(n=500, phi=0.5, seed=3, rate=1.0, affine=0.03, jitter=0.015) -> State:
-    """A dense state at strain 1/cells + ``affine`` without overlaps: jittered fcc (a shift of one cell, Lz/cells, is
-    a lattice translation, so the Lees–Edwards images stay consistent), x += affine z, affine velocities plus noise,
-    random spins."""
-    st = fcc_lattice_state(n, phi, seed)
-    rng = np.random.default_rng(seed)
-    st.positions += rng.normal(scale=jitter, size=st.positions.shape)
-    st.positions[:, 0] += affine * st.positions[:, 2]
-    cells = int(np.ceil((n / 4.0) ** (1.0 / 3.0) - 1e-9))
-    st.box.strain = 1.0 / cells + affine
-    st.velocities = rng.normal(size=(n, 3))
-    st.velocities[:, 0] += rate * st.positions[:, 2]
-    st.omegas = rng.normal(size=(n, 3))
-    st.box.wrap(st.positions, st.velocities, rate)
-    st.seed = seed
-    if hasattr(st, "shear_rate"):
-        st.shear_rate = rate  # the velocities already carry the affine flow
-    return st
+    return sheared_lattice_state(n, phi, seed, rate, affine, jitter)
 
 
 def config(n=500, phi=0.5, rate=1.0, dt=1e-4, **over) -> RunConfig:

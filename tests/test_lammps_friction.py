@@ -18,10 +18,10 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import Collector, rel
+from conftest import Collector, rel, sheared_lattice_state
 
 from densesusp.config import RunConfig
-from densesusp.state import State, fcc_lattice_state
+from densesusp.state import State
 
 lmp = pytest.importorskip("densesusp.engines.lammps")
 if not lmp.available():  # pragma: no cover
@@ -39,21 +39,8 @@ ALL = ForceSettings(lubrication=True, brownian=False, repulsion=True, drag=True)
 
 
 def dense_state(n=N, phi=PHI, seed=5, rate=1.0, affine=0.03, jitter=0.006) -> State:
-    """Jittered fcc at strain 1/cells + ``affine`` (a lattice translation of the Lees–Edwards images), x += affine z,
-    affine + N(0, 1) velocities, N(0, 1) spins."""
-    st = fcc_lattice_state(n, phi, seed)
-    rng = np.random.default_rng(seed)
-    st.positions += rng.normal(scale=jitter, size=st.positions.shape)
-    st.positions[:, 0] += affine * st.positions[:, 2]
-    cells = int(np.ceil((n / 4.0) ** (1.0 / 3.0) - 1e-9))
-    st.box.strain = 1.0 / cells + affine
-    st.velocities = rng.normal(size=(n, 3))
-    st.velocities[:, 0] += rate * st.positions[:, 2]
-    st.omegas = rng.normal(size=(n, 3))
-    st.box.wrap(st.positions, st.velocities, rate)
-    st.seed = seed
-    st.shear_rate = rate
-    return st
+    """Jittered fcc at strain 1/cells + ``affine``, consistent with the Lees–Edwards images (conftest)."""
+    return sheared_lattice_state(n, phi, seed, rate, affine, jitter)
 
 
 def config(mu=1.0, rate=1.0, dt=2e-5) -> RunConfig:
