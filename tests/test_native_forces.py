@@ -251,3 +251,19 @@ def test_brownian_noise_is_reproducible_and_thread_independent():
         assert not np.allclose(eng.force, out[-1])  # a fresh draw every step
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     np.testing.assert_array_equal(out[0], out[1])
+
+
+def test_cell_list_and_all_pairs_search_give_the_same_pairs(monkeypatch):
+    """The triclinic 27-cell search and the all-pairs fallback (small boxes) find the same pairs at any tilt."""
+    from densesusp.engines.native import neighbors
+
+    st = dense_state(500, 0.54, strain=0.37)
+    b = st.box
+
+    def pairs():
+        rs, nb = neighbors.build_half_list(st.positions, b.lx, b.ly, b.lz, b.shift, 1.7)
+        return {(i, int(j)) for i in range(st.n) for j in nb[rs[i]:rs[i + 1]]}
+
+    by_cells = pairs()
+    monkeypatch.setattr(neighbors, "cell_counts", lambda *a: (1, 1, 1))
+    assert pairs() == by_cells and len(by_cells) > 2000

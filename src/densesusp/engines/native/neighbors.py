@@ -36,6 +36,13 @@ def minimum_image(dx, dy, dz, lx, ly, lz, shift):
     return dx, dy, dz, k
 
 
+@njit(inline="always", cache=True)
+def _closer_than(pos, i, j, lx, ly, lz, shift, rc2):
+    dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2],
+                                  lx, ly, lz, shift)
+    return dx * dx + dy * dy + dz * dz < rc2
+
+
 def cell_counts(lx: float, ly: float, lz: float, rc: float) -> tuple[int, int, int]:
     tmax = lx / (2.0 * lz)
     return (int(lx / (rc * math.sqrt(1.0 + tmax * tmax))), int(ly / rc), int(lz / rc))
@@ -94,9 +101,7 @@ def _cell_pass(pos, lx, ly, lz, shift, rc2, ncx, ncy, ncz, cell_of, cstart, cord
                         j = corder[q]
                         if j <= i:
                             continue
-                        dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
-                                                      pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
-                        if dx * dx + dy * dy + dz * dz < rc2:
+                        if _closer_than(pos, i, j, lx, ly, lz, shift, rc2):
                             if fill:
                                 out[base + m] = j
                             m += 1
@@ -112,9 +117,7 @@ def _brute_pass(pos, lx, ly, lz, shift, rc2, row_start, out, fill):
         m = 0
         base = row_start[i] if fill else 0
         for j in range(i + 1, n):
-            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
-                                          pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
-            if dx * dx + dy * dy + dz * dz < rc2:
+            if _closer_than(pos, i, j, lx, ly, lz, shift, rc2):
                 if fill:
                     out[base + m] = j
                 m += 1
@@ -125,23 +128,23 @@ def _brute_pass(pos, lx, ly, lz, shift, rc2, row_start, out, fill):
 def build_half_list(pos: np.ndarray, lx: float, ly: float, lz: float, shift: float, rc: float):
     """CSR half list (``row_start`` of length N+1, ``neighbors``) of all pairs i < j closer than ``rc``."""
     rc2 = rc * rc
-    dummy_start = np.zeros(1, dtype=np.int64)
-    dummy_out = np.zeros(1, dtype=np.int64)
     ncx, ncy, ncz = cell_counts(lx, ly, lz, rc)
     if min(ncx, ncy, ncz) >= 3:
         cell_of, cstart, corder = _bin_particles(pos, lx, ly, lz, shift, ncx, ncy, ncz)
-        counts = _cell_pass(pos, lx, ly, lz, shift, rc2, ncx, ncy, ncz, cell_of, cstart, corder,
-                            dummy_start, dummy_out, False)
-        row_start = np.zeros(len(pos) + 1, dtype=np.int64)
-        np.cumsum(counts, out=row_start[1:])
-        neighbors = np.empty(max(int(row_start[-1]), 1), dtype=np.int64)
-        _cell_pass(pos, lx, ly, lz, shift, rc2, ncx, ncy, ncz, cell_of, cstart, corder, row_start, neighbors, True)
-    else:
-        counts = _brute_pass(pos, lx, ly, lz, shift, rc2, dummy_start, dummy_out, False)
-        row_start = np.zeros(len(pos) + 1, dtype=np.int64)
-        np.cumsum(counts, out=row_start[1:])
-        neighbors = np.empty(max(int(row_start[-1]), 1), dtype=np.int64)
-        _brute_pass(pos, lx, ly, lz, shift, rc2, row_start, neighbors, True)
+
+        def search(starts, out, fill):
+            return _cell_pass(pos, lx, ly, lz, shift, rc2, ncx, ncy, ncz, cell_of, cstart, corder, starts, out,
+                              fill)
+    else:  # fewer than 3 cells along an axis: the 27-cell stencil would repeat cells
+
+        def search(starts, out, fill):
+            return _brute_pass(pos, lx, ly, lz, shift, rc2, starts, out, fill)
+
+    counts = search(np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), False)  # pass 1: count
+    row_start = np.zeros(len(pos) + 1, dtype=np.int64)
+    np.cumsum(counts, out=row_start[1:])
+    neighbors = np.empty(max(int(row_start[-1]), 1), dtype=np.int64)
+    search(row_start, neighbors, True)  # pass 2: fill
     return row_start, neighbors
 
 
