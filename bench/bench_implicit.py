@@ -1,6 +1,7 @@
 """Implicit (Ball–Melrose, adaptive Δt) vs explicit (velocity Verlet) native integrator: strain per wall-second.
 
     python bench/bench_implicit.py [--from STATE.gsd] [--n 2048] [--strain 0.5] [--threads 1] [--fractions 0.2 0.3]
+    python bench/bench_implicit.py --from FRICTIONAL.gsd --rate 0.1 --friction --strain 0.01 --fractions 0.2
 
 Both integrators start from the same sheared state: ``--from`` a trajectory/checkpoint (e.g. the last frame of a
 γ̇ = 10 run at φ = 0.54: a steady sheared liquid), or else a jittered fcc at φ = 0.54 sheared explicitly to
@@ -8,6 +9,8 @@ Both integrators start from the same sheared state: ``--from`` a trajectory/chec
 steps as a run does, after a warm-up (numba compilation); the implicit runs start at the Δt their warm-up adapted
 to (the ramp from the explicit 2e-5 at 10 % a step is left out). Each run covers the same strain window. Printed: Markdown table (strain per
 wall-second, ratio to Verlet, mean Δt, mean CG iterations, mean viscosity over the window) for docs/implicit.md.
+``--friction`` switches the frictional contact model on (start from a frictional state, e.g. the last frame of a
+friction run, which carries the contact history); Verlet then runs at Δt = 2e-5, its stability limit with friction.
 All timings in one process, interleaved, so the ratio is meaningful on a shared machine.
 """
 
@@ -48,12 +51,13 @@ def _block_error(x, blocks=10):
     return float(np.std(means, ddof=1) / np.sqrt(blocks))
 
 
-def run_window(state, integrator, strain, threads, rate=10.0, sample_every=10, **run):
+def run_window(state, integrator, strain, threads, rate=10.0, sample_every=10, friction=False, verlet_dt=2e-5, **run):
     from densesusp.config import RunConfig
     from densesusp.engines.native import NativeEngine
 
-    over = {"run__timestep": 2e-5, **{f"run__{k}": v for k, v in run.items()}}
-    cfg = RunConfig().replace(system__n_particles=state.n, shear__rate=rate, run__integrator=integrator, **over)
+    over = {"run__timestep": verlet_dt, **{f"run__{k}": v for k, v in run.items()}}
+    cfg = RunConfig().replace(system__n_particles=state.n, shear__rate=rate, run__integrator=integrator,
+                              model__friction=friction, **over)
     st = state.copy()
     eng = NativeEngine(cfg, threads=threads)
     eng.start(st)
@@ -87,8 +91,11 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--fractions", type=float, nargs="+", default=[0.2, 0.3], help="run.adapt_fraction values")
     ap.add_argument("--dt-max", type=float, default=1e-3)
-    ap.add_argument("--cg-tolerance", type=float, default=1e-4)
-    ap.add_argument("--preconditioners", nargs="+", default=["block_jacobi", "block_sgs"])
+    ap.add_argument("--cg-tolerances", type=float, nargs="+", default=[1e-4])
+    ap.add_argument("--preconditioners", nargs="+", default=["block_jacobi"])
+    ap.add_argument("--friction", action="store_true", help="frictional contacts (start from a frictional state)")
+    ap.add_argument("--verlet-dt", type=float, default=None,
+                    help="Verlet's Δt (default: 2e-5 at γ̇ >= 2 or with friction, else min(1e-4, 2e-4/γ̇))")
     args = ap.parse_args(argv)
     import numba
 
@@ -100,19 +107,26 @@ def main(argv=None):
         st.step = 0
     else:
         st = sheared_state(args.n, args.rate, args.preshear, args.threads)
+    from densesusp.config import SweepConfig
+
+    verlet_dt = args.verlet_dt or SweepConfig(rates=[args.rate]).timestep(0, args.friction)
+    common = dict(friction=args.friction, verlet_dt=verlet_dt)
     # warm-up: compile everything
-    run_window(st, "verlet", 0.002, args.threads, args.rate)
-    rows = [run_window(st, "verlet", args.strain, args.threads, args.rate)]
+    run_window(st, "verlet", 20 * args.rate * verlet_dt, args.threads, args.rate, **common)
+    rows = [run_window(st, "verlet", args.strain, args.threads, args.rate, **common)]
+    rows[0]["integrator"] = f"verlet, Δt {verlet_dt:g}"
     for f in args.fractions:
         for pc in args.preconditioners:
-            kw = dict(adapt_fraction=f, dt_max=args.dt_max, cg_tolerance=args.cg_tolerance, cg_preconditioner=pc)
-            warm = run_window(st, "implicit", 0.05, args.threads, args.rate, **kw)
-            r = run_window(st, "implicit", args.strain, args.threads, args.rate, timestep=warm["dt_last"], **kw)
-            r["integrator"] = f"implicit, adapt_fraction {f:g}, {pc}"
-            rows.append(r)
+            for tol in args.cg_tolerances:
+                kw = dict(adapt_fraction=f, dt_max=args.dt_max, cg_tolerance=tol, cg_preconditioner=pc, **common)
+                warm = run_window(st, "implicit", 0.1 * args.strain, args.threads, args.rate, **kw)
+                r = run_window(st, "implicit", args.strain, args.threads, args.rate, timestep=warm["dt_last"], **kw)
+                r["integrator"] = f"implicit, adapt_fraction {f:g}, {pc}, cg_tolerance {tol:g}"
+                rows.append(r)
     base = rows[0]["strain_per_s"]
-    print(f"N = {st.n}, φ = {st.n * np.pi / 6 / st.box.volume:.3g}, γ̇ = {args.rate:g}, frictionless, {args.threads} thread(s), strain window "
-          f"{args.strain:g} from strain {st.strain:.3g}, cg_tolerance {args.cg_tolerance:g}")
+    print(f"N = {st.n}, φ = {st.n * np.pi / 6 / st.box.volume:.3g}, γ̇ = {args.rate:g}, "
+          f"{'frictional' if args.friction else 'frictionless'}, {args.threads} thread(s), strain window "
+          f"{args.strain:g} from strain {st.strain:.3g}, dt_max {args.dt_max:g}")
     print()
     print("| integrator | steps | mean Δt | CG its/step | µs/step | strain/s | × Verlet | η (window mean ± block s.e.) |")
     print("|---|---|---|---|---|---|---|---|")

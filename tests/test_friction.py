@@ -243,6 +243,40 @@ def test_spring_is_projected_not_rotated_when_the_normal_turns():
     np.testing.assert_allclose(eng.force[0], -K * delta * n1 + K * expected, rtol=1e-9)
 
 
+def test_implicit_step_advances_the_spring_by_the_slip_of_its_drift():
+    """The implicit integrator (engines/native/implicit.py): each step advances the spring by the tangential slip of
+    the velocities that drifted the pair (U^n), projected at the new normal; a sample step (forces recomputed at
+    U^{n+1} for the virial) does not advance it again; the solved velocities satisfy the implicit equation
+    M (U^{n+1} − U^n)/Δt = F(x^{n+1}, U^{n+1}) with the contact force inside F."""
+    dt = 1e-4
+    n = unit((0.3, 1.0, -0.4))
+    st = two_sphere_state(1.0 - 0.01, n)
+    st.velocities[0] = [0.1, -0.3, 0.2]
+    st.velocities[1] = [0.5, 0.2, -0.1]
+    st.omegas[0] = [0.4, 0.0, -1.0]
+    st.omegas[1] = [-0.2, 0.7, 0.3]
+    eng = friction_engine(st, dt=dt, lubrication=True, drag=True, run__integrator="implicit", run__adaptive=False,
+                          run__cg_tolerance=1e-13)
+    expected = np.zeros(3)
+    for m in range(6):
+        u0, w0 = st.velocities.copy(), st.omegas.copy()
+        eng.step(st, want_virial=m % 2 == 1)
+        n1 = unit(st.positions[1] - st.positions[0])
+        dv = u0[1] - u0[0] - A * np.cross(w0[0] + w0[1], n1)
+        expected = expected + (dv - np.dot(dv, n1) * n1) * dt
+        expected -= np.dot(expected, n1) * n1
+        np.testing.assert_allclose(spring(eng), expected, rtol=1e-9, atol=1e-18)
+        if m % 2 == 1:  # eng.force is F(x^{n+1}, U^{n+1}): the implicit equation holds to the CG tolerance
+            from densesusp.engines.native.engine import INERTIA, MASS
+
+            np.testing.assert_allclose(MASS * (st.velocities - u0) / dt, eng.force, rtol=0,
+                                       atol=1e-9 * np.abs(eng.force).max())
+            np.testing.assert_allclose(INERTIA * (st.omegas - w0) / dt, eng.torque, rtol=0,
+                                       atol=1e-9 * np.abs(eng.torque).max())
+            assert np.linalg.norm(eng.contacts()["tangential_force"][0]) > 0
+    assert np.linalg.norm(expected) > 1e-5
+
+
 def test_work_against_sliding_is_dissipated():
     """D = W − ΔE ≥ 0 at every step, W = F_t·Δv_t Δt the work of the relative motion against friction and
     E = ½k|s|² the spring energy: a sticking step dissipates exactly the ½k|Δv_t Δt|² of the explicit update, a
@@ -438,18 +472,21 @@ def friction_run_config(**over):
     return base_config(**kw)
 
 
-def test_sheared_dense_run_with_friction_keeps_overlaps_small(tmp_path, prepared_054):
-    """φ = 0.54, γ̇ = 10, Δt = 2e-5, friction switched on from a frictionless state: 1500 steps (strain 0.3)."""
+@pytest.mark.parametrize("integrator", ["verlet", "implicit"])
+def test_sheared_dense_run_with_friction_keeps_overlaps_small(tmp_path, prepared_054, integrator):
+    """φ = 0.54, γ̇ = 10, friction switched on from a frictionless state, to strain 0.3: Verlet at Δt = 2e-5
+    (1500 steps), or the implicit step with its adaptive Δt."""
     from densesusp import simulation
     from densesusp.io.thermo import read_thermo
 
-    cfg = friction_run_config(shear__strain=0.3, run__trajectory_every=500)
+    cfg = friction_run_config(shear__strain=0.3, run__trajectory_every=500, run__integrator=integrator)
     final = simulation.run(cfg, tmp_path / "r", prepared_054, progress=False, prepare_log=lambda m: None)
     t = read_thermo(tmp_path / "r" / "thermo.csv")
     for col in ("contacts", "sliding_fraction", "max_overlap", "mean_overlap", "sigma_xz_contact",
                 "sigma_xz_friction"):
         assert col in t, col
-    print(f"\nphi=0.54 N=500 rate=10 dt=2e-5 friction: contacts {t['contacts'][-1]:.0f}, max overlap "
+    assert final.strain == pytest.approx(0.3, abs=0.01)
+    print(f"\nphi=0.54 N=500 rate=10 {integrator} friction: {final.step} steps, contacts {t['contacts'][-1]:.0f}, max overlap "
           f"{t['max_overlap'].max():.4f} d, mean overlap {t['mean_overlap'][-1]:.4f} d, sliding fraction "
           f"{t['sliding_fraction'][-1]:.2f}, eta {t['viscosity'][-5:].mean():.1f}")
     assert t["contacts"][-1] > 200 and t["contacts"][-1] > 1.5 * t["contacts"][0]  # the network builds up
@@ -478,14 +515,15 @@ def test_sheared_dense_run_with_friction_keeps_overlaps_small(tmp_path, prepared
     assert np.abs(final.contact_springs).max() > 0
 
 
-def test_frictional_resume_gives_identical_trajectory(tmp_path, prepared_054, monkeypatch):
+@pytest.mark.parametrize("integrator", ["verlet", "implicit"])
+def test_frictional_resume_gives_identical_trajectory(tmp_path, prepared_054, monkeypatch, integrator):
     from densesusp import simulation
     from densesusp.io.thermo import read_thermo
     from densesusp.state import State
 
     # 400 steps, checkpoints at 150, 300, frames at 100, 200, ...: killed at 180, the run resumes from the checkpoint
     # at 150, where no frame was written (the checkpoint itself must carry the history)
-    cfg = friction_run_config()
+    cfg = friction_run_config(run__integrator=integrator, run__steps=400)
     full = simulation.run(cfg, tmp_path / "full", prepared_054, progress=False, prepare_log=lambda m: None)
 
     class Killed(Exception):

@@ -244,11 +244,57 @@ def test_adaptive_step_strain_thermo_and_exact_resume(tmp_path, monkeypatch):
     np.testing.assert_array_equal(t["sigma_xz"], b["sigma_xz"])
 
 
+def test_adaptive_run_ends_at_the_configured_strain_and_resumes(tmp_path, monkeypatch):
+    """run.steps = 0 with the adaptive step: the run covers shear.strain (not strain / (γ̇ · first Δt)), and a run
+    killed on the way resumes to the same end, bit for bit."""
+    import json
+
+    st = dense_state(500, 0.5, seed=13, rate=10.0)
+    st.box.strain = 1.0  # a continued run (cubic box: the same images as strain 0): strain counts on from it
+    cfg = base_config(system__n_particles=500, system__volume_fraction=0.5, shear__rate=10.0, shear__strain=0.5,
+                      run__steps=0, run__integrator="implicit", run__timestep=2e-5, run__sample_every=10,
+                      run__trajectory_every=50, run__checkpoint_every=50, run__threads=1)
+    assert cfg.ends_by_strain and cfg.n_steps == 2500
+    full = simulation.run(cfg, tmp_path / "full", st, progress=False, prepare_log=lambda m: None)
+    t = read_thermo(tmp_path / "full" / "thermo.csv")
+    last_dt = t["dt"][-1]
+    assert 1.5 <= full.strain < 1.5 + 10.0 * 1.1 * last_dt + 1e-12  # reached within the last step
+    assert full.step < 1250  # far fewer steps than strain / (γ̇ · first Δt) = 2500
+    info = json.loads((tmp_path / "full" / "run.json").read_text())
+    assert info["end_step"] is None and info["end_strain"] == pytest.approx(1.5)
+    import gsd.hoomd
+
+    with gsd.hoomd.open(tmp_path / "full" / "trajectory.gsd") as f:
+        assert f[-1].configuration.step == full.step  # the last step writes a frame
+    again = simulation.run(cfg, tmp_path / "full", progress=False, prepare_log=lambda m: None)
+    assert again.step == full.step  # complete: nothing more to do
+
+    kill_at = 10 * (full.step // 15)  # a sample step past the first checkpoint, before the end
+    assert 50 < kill_at < full.step
+
+    class Killed(Exception):
+        pass
+
+    original = simulation.RunObserver.on_sample
+
+    def dying(self, state, row):
+        original(self, state, row)
+        if state.step == kill_at:
+            raise Killed
+
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
+    with pytest.raises(Killed):
+        simulation.run(cfg, tmp_path / "part", st, progress=False, prepare_log=lambda m: None)
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
+    resumed = simulation.run(cfg, tmp_path / "part", progress=False, prepare_log=lambda m: None)
+    assert resumed.step == full.step
+    np.testing.assert_array_equal(resumed.positions, full.positions)
+    np.testing.assert_array_equal(read_thermo(tmp_path / "part" / "thermo.csv")["sigma_xz"], t["sigma_xz"])
+
+
 def test_config_validation():
     with pytest.raises(ConfigError, match="run.integrator"):
         base_config(run__integrator="euler")
-    with pytest.raises(ConfigError, match="model.friction"):
-        base_config(run__integrator="implicit", model__friction=True)
     with pytest.raises(ConfigError, match="run.timestep"):
         base_config(run__integrator="implicit", run__timestep=5e-3, run__dt_max=1e-3)
     with pytest.raises(ConfigError, match="run.cg_tolerance"):

@@ -62,7 +62,8 @@ def cmd_run(args) -> int:
     cfg = _load(args)
     print(f"densesusp {__version__}: N = {cfg.system.n_particles}, phi = {cfg.system.volume_fraction}, "
           f"rate = {cfg.shear.rate} (Pe = {cfg.shear.peclet:.3g}), strain {cfg.shear.strain}, dt = "
-          f"{cfg.run.timestep}, {cfg.n_steps} steps, engine {cfg.run.engine}", file=sys.stderr)
+          f"{cfg.run.timestep}, " + ("adaptive steps" if cfg.ends_by_strain else f"{cfg.n_steps} steps")
+          + f", integrator {cfg.run.integrator}, engine {cfg.run.engine}", file=sys.stderr)
     state = run(cfg, args.out, args.from_state, progress=not args.quiet,
                 prepare_log=lambda m: print(m, file=sys.stderr))
     print(f"done: step {state.step}, strain {state.strain:.4g}; outputs in {args.out}", file=sys.stderr)

@@ -181,7 +181,8 @@ class SweepConfig:
     """A grid of shear runs from one prepared state per volume fraction (``densesusp sweep``).
 
     Each frictionless point is sheared from the prepared state; each frictional point continues the frictionless
-    point of the same rate and φ with friction switched on (the paper's protocol) for ``friction_strain``.
+    point of the same rate and φ with friction switched on (the paper's protocol) for ``friction_strain`` (or the
+    per-rate ``friction_strains``).
     Timesteps (``timesteps`` empty): Δt = min(1e-4, 2e-4/γ̇) frictionless and min(2e-5, …) with friction, the
     explicit stability limits measured with LAMMPS and the native engine (docs/performance.md).
     """
@@ -192,6 +193,7 @@ class SweepConfig:
     strains: list[float] = field(default_factory=list)  # per rate; empty: shear.strain for every rate
     timesteps: list[float] = field(default_factory=list)  # per rate; empty: the rule above
     friction_strain: float = 2.0
+    friction_strains: list[float] = field(default_factory=list)  # per rate; empty: friction_strain for every rate
     parallel: int = 0  # points at once (0: one per core, each on one thread)
 
     def validate(self) -> None:
@@ -200,13 +202,16 @@ class SweepConfig:
         _check("sweep.volume_fractions", self.volume_fractions, all(0 < p < 0.64 for p in self.volume_fractions),
                "volume fractions in (0, 0.64)")
         _check("sweep.friction", self.friction, len(self.friction) > 0, "a non-empty list of true/false")
-        for name in ("strains", "timesteps"):
+        for name in ("strains", "timesteps", "friction_strains"):
             v = getattr(self, name)
             _check(f"sweep.{name}", v, len(v) in (0, len(self.rates)) and all(x > 0 for x in v),
                    f"empty or one positive value per rate ({len(self.rates)})")
         _check("sweep.friction_strain", self.friction_strain, self.friction_strain > 0, "> 0")
         _check("sweep.parallel", self.parallel, isinstance(self.parallel, int) and self.parallel >= 0,
                "an integer >= 0 (0: one point per core)")
+
+    def friction_strain_at(self, index: int) -> float:
+        return self.friction_strains[index] if self.friction_strains else self.friction_strain
 
     def timestep(self, index: int, friction: bool) -> float:
         if self.timesteps:
@@ -232,10 +237,17 @@ class RunConfig:
 
     @property
     def n_steps(self) -> int:
-        """Steps of the shear run: ``run.steps`` if set, else strain / (rate Δt)."""
+        """Steps of the shear run: ``run.steps`` if set, else strain / (rate Δt) (see :attr:`ends_by_strain`)."""
         if self.run.steps:
             return self.run.steps
         return int(round(self.shear.strain / (self.shear.rate * self.run.timestep)))
+
+    @property
+    def ends_by_strain(self) -> bool:
+        """True when the run's length is ``shear.strain`` itself: an adaptive implicit step with ``run.steps = 0``
+        (the step count is not known in advance, so the run ends at the first step that reaches the strain)."""
+        return (self.run.integrator == "implicit" and self.run.adaptive and not self.run.steps
+                and self.shear.rate > 0)
 
     @property
     def contact_stiffness(self) -> float:
@@ -253,9 +265,6 @@ class RunConfig:
                f"interaction range plus skin ({minimum:.3g} d): use more particles")
         if self.shear.rate == 0 and self.run.steps == 0:
             raise ConfigError("run.steps = 0 is not allowed when shear.rate = 0: an equilibrium run needs run.steps")
-        if self.model.friction and self.run.integrator == "implicit":
-            raise ConfigError("run.integrator = 'implicit' is not allowed with model.friction = true: the implicit "
-                              "step does not yet integrate the contact history; use 'verlet'")
         if self.model.friction and self.shear.rate == 0 and self.model.contact_stiffness == 0:
             raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "
                               "the paper's k = 1e4 * rate vanishes; give the stiffness explicitly")

@@ -42,23 +42,25 @@ def make_engine(config: RunConfig, **kwargs):
 
 
 class Progress:
-    """A tqdm bar over steps showing strain, ETA and the running viscosity (quiet when disabled)."""
+    """A tqdm bar over steps (or strain, ``unit="strain"``) showing strain, ETA and the running viscosity (quiet
+    when disabled)."""
 
-    def __init__(self, total: int, initial: int, enabled: bool, label: str = "shear"):
+    def __init__(self, total: float, initial: float, enabled: bool, label: str = "shear", unit: str = "step"):
         self.bar = None
         if enabled and total > 0:
             from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=total, initial=initial, desc=label, unit="step", dynamic_ncols=True,
-                            file=sys.stderr, smoothing=0.05, mininterval=0.5)
+            fmt = {"bar_format": "{l_bar}{bar}| {n:.3f}/{total:.3f} strain [{elapsed}<{remaining}{postfix}]"}
+            self.bar = tqdm(total=total, initial=initial, desc=label, unit=unit, dynamic_ncols=True,
+                            file=sys.stderr, smoothing=0.05, mininterval=0.5, **(fmt if unit == "strain" else {}))
         self._last = initial
         self._eta = []
 
-    def update(self, step: int, row: dict | None = None) -> None:
+    def update(self, position: float, row: dict | None = None) -> None:
         if self.bar is None:
             return
-        self.bar.update(step - self._last)
-        self._last = step
+        self.bar.update(position - self._last)
+        self._last = position
         if row is not None and math.isfinite(row.get("viscosity", math.nan)):
             self._eta.append(row["viscosity"])
             recent = self._eta[-200:]
@@ -75,10 +77,12 @@ class RunObserver:
 
     out: Path
     config: RunConfig
-    end_step: int
+    end_step: int | None  # None: the run ends at ``end_strain`` (adaptive implicit step)
     resume_step: int | None = None
     progress: bool = True
     restored_forces: dict | None = None
+    end_strain: float | None = None
+    start_strain: float = 0.0
 
     def __post_init__(self):
         run = self.config.run
@@ -90,14 +94,18 @@ class RunObserver:
         self.bar = None
 
     def begin(self, state: State, start_step: int) -> None:
-        self.bar = Progress(self.end_step - start_step, state.step - start_step, self.progress)
+        if self.end_step is None:
+            self.bar = Progress(self.end_strain - self.start_strain, state.strain - self.start_strain, self.progress,
+                                unit="strain")
+        else:
+            self.bar = Progress(self.end_step - start_step, state.step - start_step, self.progress)
 
     def on_sample(self, state: State, row: dict) -> None:
         row = dict(row)
         row.setdefault("dt", self.config.run.timestep)
         self.thermo.write(row)
         if self.bar is not None:
-            self.bar.update(state.step, row)
+            self.bar.update(state.step if self.end_step is not None else state.strain - self.start_strain, row)
 
     def on_frame(self, state: State, particle: dict | None = None, contacts: dict | None = None) -> None:
         self.trajectory.write(state, self.config.shear.rate, particle, contacts)
@@ -136,13 +144,16 @@ def run(config: RunConfig, out_dir: str | Path, from_state: str | Path | State |
         config = stored
         state = State.load(checkpoint)
         forces = State.load_extra(checkpoint)
-        end_step = int(info["end_step"])
+        end_step = info["end_step"]
+        end_strain = info.get("end_strain")
         start_step = int(info["start_step"])
+        start_strain = float(info.get("start_strain", 0.0))
         resume_step = state.step
-        if state.step >= end_step:
+        if (state.step >= end_step) if end_step is not None else strain_reached(state.strain, end_strain):
             prepare_log(f"{out}: already complete at step {state.step} (strain {state.strain:.4g})")
             return state
-        prepare_log(f"resuming {out} from step {state.step} (strain {state.strain:.4g}) to step {end_step}")
+        target = f"step {end_step}" if end_step is not None else f"strain {end_strain:.4g}"
+        prepare_log(f"resuming {out} from step {state.step} (strain {state.strain:.4g}) to {target}")
     else:
         if from_state is None:
             from .protocol import prepare
@@ -160,18 +171,31 @@ def run(config: RunConfig, out_dir: str | Path, from_state: str | Path | State |
         forces = None
         resume_step = None
         start_step = state.step
-        end_step = state.step + config.n_steps
+        start_strain = state.strain
+        if config.ends_by_strain:
+            end_step, end_strain = None, state.strain + config.shear.strain
+        else:
+            end_step, end_strain = state.step + config.n_steps, None
         config.write(out / CONFIG)
-        _write_runinfo(out, {"start_step": start_step, "end_step": end_step, "engine": config.run.engine,
-                             "start_strain": state.strain, "from": str(from_state) if from_state else "prepared"})
+        _write_runinfo(out, {"start_step": start_step, "end_step": end_step, "end_strain": end_strain,
+                             "engine": config.run.engine, "start_strain": start_strain,
+                             "from": str(from_state) if from_state else "prepared"})
     engine = make_engine(config)
-    observer = RunObserver(out, config, end_step, resume_step, progress, forces)
+    observer = RunObserver(out, config, end_step, resume_step, progress, forces, end_strain, start_strain)
     observer.begin(state, start_step)
     try:
-        engine.run(state, end_step - state.step, observer)
+        if end_step is None:
+            engine.run(state, 0, observer, end_strain=end_strain)
+        else:
+            engine.run(state, end_step - state.step, observer)
     finally:
         observer.close()
     return state
+
+
+def strain_reached(strain: float, end_strain: float) -> bool:
+    """Whether a strain-ended run is done (round-off of the accumulated γ̇Δt allowed for)."""
+    return strain >= end_strain - 1e-9 * max(1.0, abs(end_strain))
 
 
 def load_start(path: str | Path) -> State:

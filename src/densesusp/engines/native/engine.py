@@ -219,17 +219,26 @@ class NativeEngine:
         kick(state.velocities, state.omegas, self.force, self.torque, self.dt, 1.0 / MASS, 1.0 / INERTIA)
         self.steps_done += 1
 
-    def run(self, state: State, n_steps: int, observer) -> State:
-        """Advance ``n_steps``, handing samples, frames and checkpoints to ``observer`` on their step triggers.
+    def run(self, state: State, n_steps: int, observer, end_strain: float | None = None) -> State:
+        """Advance ``n_steps`` (or, with ``end_strain``, until the strain reaches it), handing samples, frames and
+        checkpoints to ``observer`` on their step triggers.
 
-        Triggers are multiples of the absolute step, so a resumed run samples the same steps. The neighbour list is
-        rebuilt after every checkpoint so that a run resumed from it follows the uninterrupted one bit for bit.
+        Triggers are multiples of the absolute step, so a resumed run samples the same steps; the last step also
+        writes a frame and a checkpoint. The neighbour list is rebuilt after every checkpoint so that a run resumed
+        from it follows the uninterrupted one bit for bit.
         """
+        from ...simulation import strain_reached
+
         self.start(state, getattr(observer, "restored_forces", None))
-        end = state.step + n_steps
+        end = state.step + n_steps if end_strain is None else math.inf
         se, te, ce = observer.sample_every, observer.trajectory_every, observer.checkpoint_every
         while state.step < end:
             nxt = state.step + 1
+            if end_strain is not None:
+                if strain_reached(state.strain, end_strain):
+                    break
+                if strain_reached(state.strain + self.rate * self.next_timestep(), end_strain):
+                    end = nxt  # this step reaches the strain: the last one
             want_sample = nxt % se == 0
             want_frame = nxt % te == 0 or nxt == end
             self.step(state, want_sample or want_frame, want_frame)
@@ -249,6 +258,10 @@ class NativeEngine:
                 self.verlet.invalidate()
         self.store_contacts(state)
         return state
+
+    def next_timestep(self) -> float:
+        """The Δt the next step will use (the adaptive implicit step chooses it after each step)."""
+        return self._implicit.dt if self._implicit is not None else self.dt
 
     def start(self, state: State, forces: dict | None = None) -> None:
         """Prepare to step from ``state``: restore the forces of a checkpoint, or evaluate them at ``state.step``."""

@@ -18,14 +18,24 @@ therefore the existing force evaluation (``NativeEngine.compute_forces``) at U =
 Order of one step n → n+1 (the semi-implicit, "symplectic" Euler scheme of Ball & Melrose):
 
     1. strain += γ̇ Δt;  x^{n+1} = x^n + Δt U^n;  wrap (a z-face crossing shifts x by ∓γLz and v_x by ∓γ̇Lz)
-    2. forces at x^{n+1} with U = 0 (repulsion, Brownian draw of step n+1 at the current Δt, affine terms b)
-    3. solve the system above for U^{n+1} by preconditioned conjugate gradients (6×6 block-Jacobi: each
-       particle's diagonal block of M/Δt + R inverted; or, ``cg_preconditioner = "block_sgs"``, symmetric block
-       Gauss–Seidel over the pairs with the same blocks, sequential), warm-started from U^n, to
-       ‖r‖ ≤ cg_tolerance ‖r₀‖ (r₀ = rhs − A U^n: the net force at the old velocities)
-    4. on sample steps, the forces again at (x^{n+1}, U^{n+1}) with the same Brownian draw: the virial (stress
-       split by force) of exactly the forces applied in the step; the kinetic stress and temperatures use U^{n+1}
+    2. forces F(x^{n+1}, U^n) at the old velocities: the engine's force evaluation (repulsion or contacts, the
+       Brownian draw of step n+1 at the current Δt, lubrication and drag). Since F(x, U) = F(x, 0) − R U, the system
+       above is (M/Δt + R) ΔU = F(x^{n+1}, U^n) for ΔU = U^{n+1} − U^n
+    3. solve it by preconditioned conjugate gradients (6×6 block-Jacobi: each particle's diagonal block of
+       M/Δt + R inverted; or, ``cg_preconditioner = "block_sgs"``, symmetric block Gauss–Seidel over the pairs with
+       the same blocks, sequential) from ΔU = 0 (the warm start U^n) to ‖r‖ ≤ cg_tolerance ‖r₀‖, r₀ = F(x^{n+1}, U^n)
+    4. on sample steps, the forces again at (x^{n+1}, U^{n+1}) with the same Brownian draw and the contact springs
+       as they are: the virial (stress split by force) of exactly the forces applied in the step; the kinetic stress
+       and temperatures use U^{n+1}
     5. choose Δt for the next step from U^{n+1} (below)
+
+Friction. The contact forces (forces/contact.py) are explicit like the repulsion. Their springs advance in step 2 by
+the tangential slip of U^n times Δt — the velocities that moved the pair from x^n to x^{n+1}, as velocity Verlet
+advances them by the slip of v^{n+1/2} — then are projected onto the tangent plane at x^{n+1} and capped. An
+explicit spring k beside an implicit resistance is stable for Δt² k ≲ 4 m_eff + 2 R Δt (inertia, and the
+resistance of the mode); contacting pairs sit at the clamped gap, where the squeeze resistance is largest, so the
+normal contact is far inside that bound at the paper's k = 1e4 γ̇, and the tangential springs (weaker shear-mode
+resistance) are held by the adaptive step below and ``dt_max``.
 
 Relabelled, this is v ← v + Δt F(x)/m (implicit in the drag), then x ← x + Δt v: first order in Δt, A- and
 L-stable in the resistance, so Δt is limited by the explicit repulsion and by the accuracy of the drift, not by
@@ -57,8 +67,9 @@ with the floor at the Yukawa length 1/κ = 0.01 d holds Δt at ≈ 7e-5. Inside 
 bounds the approach and the explicit repulsion, stiffness Aκe^(−κh), stays below a_sq(h)/Δt. The defaults are
 measured, not derived: docs/implicit.md gives η at γ̇ = 10 against Verlet for floors 0.01–0.05 and f = 0.1–0.3.
 The strain advances by γ̇Δt with the Δt actually used; the current Δt travels in checkpoints (``saved_forces()``)
-so a resumed run continues bit for bit (``run.steps`` / strain ÷ (γ̇ timestep) still count steps, so with the
-adaptive step a run covers a different strain than shear.strain: set run.steps, or read the strain column); thermo rows gain ``dt``, ``cg_iterations`` and ``cg_residual``.
+so a resumed run continues bit for bit. With ``run.steps = 0`` the run ends at the first step that reaches
+``shear.strain`` (``RunConfig.ends_by_strain``; run.json records ``end_strain``); ``run.steps`` > 0 still counts
+steps. Thermo rows gain ``dt``, ``cg_iterations`` and ``cg_residual``.
 
 The resistance action uses a per-step copy of the lubricated-pair data of the half Verlet list (unit
 vector, gap, image index, three resistances) and, like ``forces/pair.py``, per-chunk buffers so that Newton's
@@ -521,6 +532,7 @@ class ImplicitIntegrator:
             self.inv_blocks = np.zeros((n, 6, 6))
             self.blocks = np.zeros((n, 6, 6))
             self.u = np.zeros((n, 6))
+            self.du = np.zeros((n, 6))
             self.rhs = np.zeros((n, 6))
             self.w = np.zeros((n, 6))
             self._vecs = [np.zeros((n, 6)) for _ in range(6)]
@@ -591,18 +603,6 @@ class ImplicitIntegrator:
                    self.inv_blocks, self.sgs, self.tolerance, self.max_iterations)
 
     # ------------------------------------------------------------------ stepping
-    def _forces_at_zero_velocity(self, state, want_virial=False, want_particle=False):
-        """F_cons + F_B + b at the state's positions: the engine's force evaluation at U = 0."""
-        eng = self.engine
-        vel, omg = state.velocities, state.omegas
-        self.zero3[:] = 0.0
-        self.zero3b[:] = 0.0
-        state.velocities, state.omegas = self.zero3, self.zero3b
-        try:
-            eng.compute_forces(state, state.step, want_virial, want_particle)
-        finally:
-            state.velocities, state.omegas = vel, omg
-
     def step(self, state, want_virial: bool = False, want_particle: bool = False) -> None:
         eng = self.engine
         from .engine import INERTIA, MASS
@@ -625,29 +625,29 @@ class ImplicitIntegrator:
             eng.rebuild(state)
         self.prepare(state)
         exact = self.exact_kT and eng.kT > 0 and eng.settings.brownian
-        self._forces_at_zero_velocity(state)
-        u, rhs = self.u, self.rhs
-        u[:, :3] = state.velocities
-        u[:, 3:] = state.omegas
+        # F(x^{n+1}, U^n): the contact springs advance by the slip of U^n, the velocities of this drift
+        eng.compute_forces(state, state.step)
+        du, rhs = self.du, self.rhs
         rhs[:, :3] = eng.force
         rhs[:, 3:] = eng.torque
-        rhs[:, :3] += (MASS / dt) * state.velocities
-        rhs[:, 3:] += (INERTIA / dt) * state.omegas
         if exact:
             thermal_velocities(state.seed, state.step, state.n, math.sqrt(eng.kT / MASS),
                                math.sqrt(eng.kT / INERTIA), self.w)
             rhs += self.apply(self.w, inertia=False)
-        it, res = self.solve(rhs, u)
+        du[:] = 0.0
+        it, res = self.solve(rhs, du)
         self.cg_iterations, self.cg_residual = it, res
         self.total_iterations += it
         self.solves += 1
-        state.velocities[:] = u[:, :3]
-        state.omegas[:] = u[:, 3:]
+        state.velocities += du[:, :3]
+        state.omegas += du[:, 3:]
         if want_virial:
-            eng.compute_forces(state, state.step, True, want_particle)
+            eng.compute_forces(state, state.step, True, want_particle, update_history=False)
             if exact:
                 self._exact_kT_virial(state, want_particle)
         if self.adaptive:
+            self.u[:, :3] = state.velocities
+            self.u[:, 3:] = state.omegas
             self.dt = self.next_dt(state)
         eng.steps_done += 1
 
@@ -665,7 +665,7 @@ class ImplicitIntegrator:
         state.omegas = np.ascontiguousarray(self.w[:, 3:])
         eng.rate = 0.0
         try:
-            eng.compute_forces(state, state.step, True, want_particle)
+            eng.compute_forces(state, state.step, True, want_particle, update_history=False)
         finally:
             state.velocities, state.omegas = vel, omg
             eng.rate = rate
