@@ -42,6 +42,33 @@ def test_fluctuation_dissipation_at_rest(small_prepared):
     assert np.mean(rots) == pytest.approx(1.0, abs=0.03)
 
 
+def test_brownian_pair_virial_has_zero_mean_under_shear(small_prepared):
+    """σ_xz of the Brownian pair forces averages to zero under shear too (the draw of step n is independent of the
+    positions it multiplies), while it is the largest fluctuating part: the basis of ``viscosity_nonbrownian``."""
+    from densesusp.analysis.rheology import block_average, with_nonbrownian_viscosity
+
+    cfg = base_config(system__n_particles=500, shear__rate=1.0, run__steps=1, run__timestep=1e-4)
+    st = small_prepared.copy()
+    st.impose_shear_rate(1.0)
+    eng = NativeEngine(cfg, threads=2)
+    eng.start(st)
+    rows = []
+    for k in range(6000):
+        want = k % 5 == 4
+        eng.step(st, want_virial=want)
+        if want and k > 1000:
+            rows.append(eng.observables(st))
+    t = {c: np.array([r[c] for r in rows]) for c in ("viscosity", "sigma_xz", "sigma_xz_brownian")}
+    brown = t["sigma_xz_brownian"] / (cfg.model.solvent_viscosity * 1.0)
+    mean, se = block_average(brown, 20)
+    rest = t["viscosity"] - brown
+    assert abs(mean) < 4 * se
+    assert np.std(brown) > 2 * np.std(rest)  # the noisiest part by far at this Pe (2.4) and Δt
+    nb = with_nonbrownian_viscosity(t)["viscosity_nonbrownian"]
+    np.testing.assert_allclose(nb, rest, rtol=1e-9, atol=1e-9)
+    assert block_average(nb, 20)[1] < block_average(t["viscosity"], 20)[1]
+
+
 def test_without_pair_noise_the_suspension_is_too_cold(small_prepared):
     """The pair Brownian forces are needed: with them off the lubrication drains kT (the FDT test can fail)."""
     from densesusp.engines.native.forces import pair as pairmod

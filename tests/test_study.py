@@ -28,7 +28,9 @@ def tiny_sweep_config():
 @pytest.fixture(scope="module")
 def finished_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
-    rows = sweep.run_sweep(tiny_sweep_config(), out, log=lambda m: None, progress=False)
+    # two worker processes after the parent prepared the start in-process (numba threads running): the pool must
+    # not fork (GNU OpenMP aborts a forked child)
+    rows = sweep.run_sweep(tiny_sweep_config().replace(sweep__parallel=2), out, log=lambda m: None, progress=False)
     return out, rows
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -55,7 +56,7 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
             base = f"phi{_fmt(phi)}_rate{_fmt(rate)}"
             for friction in sorted(set(sw.friction)):
                 cfg = config.replace(system__volume_fraction=phi, shear__rate=rate,
-                                     shear__strain=sw.friction_strain if friction else strain,
+                                     shear__strain=sw.friction_strain_at(k) if friction else strain,
                                      model__friction=friction, run__timestep=sw.timestep(k, friction),
                                      run__steps=0, run__threads=threads)
                 name = base + ("_friction" if friction else "_frictionless")
@@ -142,7 +143,9 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
                     bar.update(1)
                 log(f"sweep: point {Path(job[1]).name} done")
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            # spawn, not fork: the parent may already run numba's OpenMP threads (it prepared the start state),
+            # and GNU OpenMP aborts a forked child
+            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
                 futures = {pool.submit(_run_point, *job): job for job in jobs}
                 for fut in as_completed(futures):
                     fut.result()
@@ -160,12 +163,12 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
     """Pe, steady viscosity (mean ± std over the last strain window), ordered fraction, strain, steady flag."""
     from .analysis.bond_order import LayerBondOrder
     from .analysis.frame import read_frames
-    from .analysis.rheology import block_average, steady_state_start
+    from .analysis.rheology import block_average, steady_state_start, with_nonbrownian_viscosity
     from .io.thermo import read_thermo
 
     cfg = RunConfig.load(point_dir / "config.toml")
     info = json.loads((point_dir / "run.json").read_text())
-    t = read_thermo(point_dir / "thermo.csv")
+    t = with_nonbrownian_viscosity(read_thermo(point_dir / "thermo.csv"))
     strain = t["strain"]
     start_strain = float(info.get("start_strain", 0.0))
     sheared = strain - start_strain
@@ -189,6 +192,9 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
         "temperature": float(np.mean(t["temperature"][sel])) if len(eta) else float("nan"),
         "pressure": float(np.mean(t["pressure"][sel])) if len(eta) else float("nan"),
     }
+    if "viscosity_nonbrownian" in t:  # the same mean without the zero-mean Brownian virial: smaller errors
+        row["viscosity_nonbrownian_mean"], row["viscosity_nonbrownian_sem"] = block_average(
+            t["viscosity_nonbrownian"][sel])
     if "max_overlap" in t:
         row["max_overlap"] = float(np.nanmax(t["max_overlap"][sel]))
         row["mean_overlap"] = float(np.nanmean(t["mean_overlap"][sel]))

@@ -8,6 +8,12 @@
   ``SE = std(block means, ddof=1) / sqrt(n_blocks)`` (correlated samples: blocks longer than the correlation).
 - :class:`Rheology` applies these to the viscosity (and any column) over a strain window: the last Δγ
   (default 5, the paper's) of the run, or from the detected steady state when the run is shorter.
+- :func:`with_nonbrownian_viscosity` adds ``viscosity_nonbrownian`` = (σ_xz − σ_xz^B)/(η0 γ̇): the viscosity
+  without the Brownian pair virial. That virial has zero mean — the Brownian force of step n is drawn independently
+  of the positions r^n it is multiplied with, at rest and under shear — so both estimate the same η, but its
+  variance ∝ 1/(Δt γ̇²) makes it the dominant noise at low Pe (docs/validation.md: ≈ 2× smaller errors at
+  γ̇ = 0.1). ``viscosity`` (everything, as the paper and LAMMPS) stays the quantity reported; this one is given
+  beside it.
 """
 
 from __future__ import annotations
@@ -17,6 +23,21 @@ from pathlib import Path
 import numpy as np
 
 from ..io.thermo import read_thermo  # noqa: F401  (re-exported: the analysis API reads thermo tables)
+
+
+def with_nonbrownian_viscosity(thermo: dict) -> dict:
+    """``thermo`` with ``viscosity_nonbrownian`` added (when it has the Brownian split and a nonzero rate)."""
+    if "viscosity_nonbrownian" in thermo or not {"viscosity", "sigma_xz", "sigma_xz_brownian"} <= set(thermo):
+        return thermo
+    eta, sxz, sb = (np.asarray(thermo[c], dtype=float) for c in ("viscosity", "sigma_xz", "sigma_xz_brownian"))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(sxz != 0, eta / sxz, np.nan)  # 1/(η0 γ̇), constant over a run
+    finite = scale[np.isfinite(scale)]
+    if not len(finite):
+        return thermo
+    out = dict(thermo)
+    out["viscosity_nonbrownian"] = eta - sb * np.median(finite)
+    return out
 
 
 def steady_state_start(x, block: int = 5) -> int:
@@ -59,8 +80,9 @@ class Rheology:
     n_blocks: blocks for the standard error.
     """
 
-    def __init__(self, window: float = 5.0, columns=("viscosity", "viscosity_r", "sigma_xz", "pressure",
-                                                     "temperature", "temperature_rot"), n_blocks: int = 10):
+    def __init__(self, window: float = 5.0, columns=("viscosity", "viscosity_nonbrownian", "viscosity_r", "sigma_xz",
+                                                     "pressure", "temperature", "temperature_rot"),
+                 n_blocks: int = 10):
         self.window = float(window)
         self.columns = tuple(columns)
         self.n_blocks = int(n_blocks)
@@ -69,6 +91,7 @@ class Rheology:
         """From a dict of arrays (``read_thermo``) or a path to thermo.csv."""
         if not isinstance(thermo, dict):
             thermo = read_thermo(thermo)
+        thermo = with_nonbrownian_viscosity(thermo)
         if "strain" not in thermo:
             raise ValueError("Rheology: thermo table has no 'strain' column")
         strain = np.asarray(thermo["strain"], dtype=float)
