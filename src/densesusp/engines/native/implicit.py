@@ -72,7 +72,7 @@ so a resumed run continues bit for bit. With ``run.steps = 0`` the run ends at t
 steps. Thermo rows gain ``dt``, ``cg_iterations`` and ``cg_residual``.
 
 The resistance action uses a per-step copy of the lubricated-pair data of the half Verlet list (unit
-vector, gap, image index, three resistances) and, like ``forces/pair.py``, per-chunk buffers so that Newton's
+vector, gap, image index, three resistances), compacted to the lubricated pairs (``compact_pairs``), and, like ``forces/pair.py``, per-chunk buffers so that Newton's
 third law needs no atomics and the result does not depend on the thread count.
 """
 
@@ -129,6 +129,29 @@ def build_pairs(pos, row_start, neighbors, lx, ly, lz, shift, a, eta0, xi_in, r_
             pres[q, 2] = a_pu
 
 
+@njit(cache=True)
+def compact_pairs(row_start, neighbors, pn, ph, pk, pres, cstart, cj, cn, ch, ck, cres):
+    """Copy the lubricated entries (a_sq > 0) of the per-slot tables into a compact row-sorted list: row i owns
+    ``cstart[i]:cstart[i+1]``. The CG kernels then touch only lubricated pairs, contiguously (≈ 30 % of the
+    list entries of a dense suspension are beyond the lubrication cutoff). Returns the number of pairs."""
+    n = row_start.shape[0] - 1
+    m = 0
+    for i in range(n):
+        cstart[i] = m
+        for q in range(row_start[i], row_start[i + 1]):
+            if pres[q, 0] == 0.0:
+                continue
+            cj[m] = neighbors[q]
+            for d in range(3):
+                cn[m, d] = pn[q, d]
+                cres[m, d] = pres[q, d]
+            ch[m] = ph[q]
+            ck[m] = pk[q]
+            m += 1
+    cstart[n] = m
+    return m
+
+
 @njit(inline="always", cache=True)
 def _pair_action(nx, ny, nz, a_sq, a_sh, a_pu, a, x, i, j):
     """Force on i, torque on i, torque on j of the linear lubrication law at velocities x (no affine terms)."""
@@ -136,7 +159,7 @@ def _pair_action(nx, ny, nz, a_sq, a_sh, a_pu, a, x, i, j):
                             x[i, 3], x[i, 4], x[i, 5], x[j, 3], x[j, 4], x[j, 5], a, 0.0, a_sq, a_sh, a_pu)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=pairmod.FASTMATH)
 def matvec(x, y, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r):
     """y = (diag(diag_t I3, diag_r I3) + R_pair) x for x, y of shape (N, 6) (v then ω of each particle).
 
@@ -538,6 +561,7 @@ class ImplicitIntegrator:
             self._vecs = [np.zeros((n, 6)) for _ in range(6)]
             self.zero3 = np.zeros((n, 3))
             self.zero3b = np.zeros((n, 3))
+            self.cstart = np.zeros(n + 1, dtype=np.int64)
             self._n = n
         m = max(self.engine.verlet.n_pairs, 1)
         if m > self._npairs:
@@ -546,6 +570,11 @@ class ImplicitIntegrator:
             self.ph = np.zeros(m)
             self.pk = np.zeros(m)
             self.pres = np.zeros((m, 3))
+            self.cj = np.zeros(m, dtype=np.int64)
+            self.cn = np.zeros((m, 3))
+            self.ch = np.zeros(m)
+            self.ck = np.zeros(m)
+            self.cres = np.zeros((m, 3))
             self._npairs = m
 
     def coefficients(self, dt: float | None = None, inertia: bool = True) -> tuple[float, float]:
@@ -575,6 +604,8 @@ class ImplicitIntegrator:
         build_pairs(state.positions, eng.verlet.row_start, eng.verlet.neighbors, box.lx, box.ly, box.lz, box.shift,
                     RADIUS, eng.config.model.solvent_viscosity, p[pairmod.P_XI_IN], p[pairmod.P_R_LUB],
                     bool(eng.settings.lubrication), self.pn, self.ph, self.pk, self.pres)
+        self.n_lubricated = compact_pairs(eng.verlet.row_start, eng.verlet.neighbors, self.pn, self.ph, self.pk,
+                                          self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres)
 
     # ------------------------------------------------------------------ linear algebra
     def apply(self, x: np.ndarray, y: np.ndarray | None = None, inertia: bool = True, dt: float | None = None):
@@ -584,7 +615,7 @@ class ImplicitIntegrator:
         y = np.empty_like(x) if y is None else y
         dt_, dr_ = self.coefficients(dt, inertia)
         eng = self.engine
-        matvec(x, y, self.buf, eng.verlet.row_start, eng.verlet.neighbors, self.pn, self.pres, RADIUS, dt_, dr_)
+        matvec(x, y, self.buf, self.cstart, self.cj, self.cn, self.cres, RADIUS, dt_, dr_)
         return y
 
     def solve(self, rhs: np.ndarray, x: np.ndarray, dt: float | None = None) -> tuple[int, float]:
@@ -596,10 +627,10 @@ class ImplicitIntegrator:
 
         eng = self.engine
         dt_, dr_ = self.coefficients(dt)
-        rs, nb = eng.verlet.row_start, eng.verlet.neighbors
-        block_jacobi(rs, nb, self.pn, self.pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks)
+        rs, nb = self.cstart, self.cj
+        block_jacobi(rs, nb, self.cn, self.cres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks)
         r, z, p, ap, y, acc = self._vecs
-        return pcg(rhs, x, r, z, p, ap, y, acc, self.buf, rs, nb, self.pn, self.pres, RADIUS, dt_, dr_, self.blocks,
+        return pcg(rhs, x, r, z, p, ap, y, acc, self.buf, rs, nb, self.cn, self.cres, RADIUS, dt_, dr_, self.blocks,
                    self.inv_blocks, self.sgs, self.tolerance, self.max_iterations)
 
     # ------------------------------------------------------------------ stepping
@@ -682,8 +713,8 @@ class ImplicitIntegrator:
         from .engine import RADIUS
 
         h_floor = self.gap_floor if self.gap_floor > 0 else p[pairmod.P_XI_IN] * RADIUS
-        g = displacement_rate(self.u, state.positions, eng.verlet.row_start, eng.verlet.neighbors, self.pn,
-                              self.ph, self.pk, self.pres, h_floor, eng.rate, eng.rate * state.box.lz)
+        g = displacement_rate(self.u, state.positions, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres,
+                              h_floor, eng.rate, eng.rate * state.box.lz)
         target = self.fraction / g if g > 0 else self.dt_max
         return float(min(max(min(GROW * self.dt, target), self.dt_min), self.dt_max))
 

@@ -72,7 +72,11 @@ def pair_forces(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, 
                  want_virial, virial_buf, want_particle, particle_buf, springs, flags, overlaps, update_history)
 
 
-@njit(parallel=True, cache=True, fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
+# fastmath without nnan/ninf: blow-ups must stay visible as non-finite numbers for the diagnosis
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
 def _pair_kernel(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
                  force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
                  springs, flags, overlaps, update_history):
