@@ -30,6 +30,8 @@ CAPTIONS = {
     "steinhardt_maps": "q4–q6 and ŵ4–ŵ6 of every particle with the fcc, hcp and bcc values.",
     "contact_network": "Contacts between high-stress particles (friction).",
     "stress_through_switch": "Shear stress through the switch from frictionless to frictional contacts.",
+    "viscosity_and_order_vs_strain": "Viscosity against strain for every rate (dashed: after the friction switch), "
+                                     "and the ordered fraction (ψ6 > 0.6) of the trajectory frames.",
 }
 
 
@@ -78,6 +80,14 @@ def sweep_figures(sweep_dir: Path, out: Path) -> tuple[dict[str, Path], list[dic
     out.mkdir(parents=True, exist_ok=True)
     figs = {"viscosity_vs_peclet": figures.viscosity_vs_peclet(rows, out / "viscosity_vs_peclet.png")}
     points = sweep_dir / "points"
+    series = []
+    for r in rows:
+        if not r["friction"]:
+            child = points / r["point"].replace("_frictionless", "_friction")
+            series.append((r["rate"], points / r["point"], child if child.exists() else None))
+    if series:
+        figs["viscosity_and_order_vs_strain"] = figures.viscosity_and_order_vs_strain(
+            series, out / "viscosity_and_order_vs_strain.png")
     fric = [r for r in rows if r["friction"]]
     if fric:
         top = max(fric, key=lambda r: r["rate"])
@@ -150,7 +160,7 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
     if (directory / "summary.json").exists() and (directory / "points").exists():
         figs, rows = sweep_figures(directory, fig_dir)
         keys = ["point", "peclet", "friction", "strain_reached", "viscosity_mean", "viscosity_std",
-                "ordered_fraction", "steady", "timestep"]
+                "viscosity_sem", "viscosity_nonbrownian_mean", "ordered_fraction", "steady", "timestep"]
         tables = "<h2>Sweep summary</h2>" + _table(rows, keys)
         config_text = (directory / "sweep.toml").read_text() if (directory / "sweep.toml").exists() else ""
         title = f"sweep {directory.name}"

@@ -246,3 +246,50 @@ def viscosity_vs_peclet(rows: list[dict], out: Path) -> Path:
     ax.legend(h1 + h2, l1 + l2, frameon=False, fontsize=8)
     ax.set_title("viscosity and order against Péclet number")
     return _save(fig, out)
+
+
+def ordered_fraction_series(traj: Path, max_frames: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """(strain, fraction with ψ6 > 0.6) over up to ``max_frames`` evenly spaced frames of a trajectory."""
+    from ..analysis.frame import gsd_length, read_frames
+
+    n = gsd_length(traj) if traj.exists() else 0
+    if n == 0:
+        return np.zeros(0), np.zeros(0)
+    stride = max(1, int(np.ceil(n / max_frames)))
+    strain, ordered = [], []
+    for frame in read_frames(traj, 0, None, stride):
+        strain.append(frame.strain)
+        ordered.append(LayerBondOrder().compute(frame).ordered_fraction)
+    return np.asarray(strain), np.asarray(ordered)
+
+
+def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]], out: Path) -> Path:
+    """The paper's Fig. 1b and 5a with the ordering behind them: for each rate (``(rate, frictionless run,
+    frictional continuation or None)``) η against strain, solid frictionless, dashed after the friction switch
+    (log scale), and below the ordered fraction (ψ6 > 0.6) of the trajectory frames."""
+    plt = _plt()
+    from .rheology import running_mean
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True, constrained_layout=True,
+                                   gridspec_kw={"height_ratios": [3, 2]})
+    for k, (rate, parent, child) in enumerate(sorted(points, key=lambda p: -p[0])):
+        color = f"C{k}"
+        for run, style, tag in ((parent, "-", ""), (child, "--", ", friction on")):
+            if run is None or not (run / "thermo.csv").exists():
+                continue
+            t = read_thermo(run / "thermo.csv")
+            w = max(1, len(t["strain"]) // 200)
+            eta = running_mean(t["viscosity"], w)
+            ax1.plot(t["strain"], np.where(eta > 0, eta, np.nan), style, color=color, lw=1.5,
+                     label=f"γ̇ = {rate:g}{tag}")
+            s, f = ordered_fraction_series(run / "trajectory.gsd")
+            if len(s):
+                ax2.plot(s, f, style, marker="o", ms=3, color=color, label=f"γ̇ = {rate:g}{tag}")
+    ax1.set_yscale("log")
+    ax1.set_ylabel("η / η0 (running mean)")
+    ax1.set_title("viscosity and order against strain")
+    ax1.legend(frameon=False, fontsize=8, ncol=2)
+    ax2.set_xlabel("strain γ")
+    ax2.set_ylabel("fraction with ψ6 > 0.6")
+    ax2.set_ylim(0, 1)
+    return _save(fig, out)
