@@ -8,7 +8,10 @@ def test_defaults_are_the_papers():
     assert c.system.volume_fraction == 0.54
     assert c.model.yukawa_A == 1000.0 and c.model.yukawa_kappa == 100.0
     assert c.model.lubrication_inner_gap == 1e-4
-    assert c.shear.peclet == pytest.approx(0.75 * 3.141592653589793 * 10.0)
+    assert c.peclet == pytest.approx(0.75 * 3.141592653589793 * 10.0)
+    # Pe = 6π η0 a³ γ̇ / kT: ten times the solvent viscosity is ten times the Péclet number
+    assert c.replace(model__solvent_viscosity=10.0).peclet == pytest.approx(10 * c.peclet)
+    assert c.replace(model__kT=2.0).peclet == pytest.approx(0.5 * c.peclet)
     assert c.contact_stiffness == pytest.approx(1e5)
     assert c.n_steps == round(2.0 / (10.0 * 2e-5))
 

@@ -61,7 +61,7 @@ def cmd_run(args) -> int:
 
     cfg = _load(args)
     print(f"densesusp {__version__}: N = {cfg.system.n_particles}, phi = {cfg.system.volume_fraction}, "
-          f"rate = {cfg.shear.rate} (Pe = {cfg.shear.peclet:.3g}), strain {cfg.shear.strain}, dt = "
+          f"rate = {cfg.shear.rate} (Pe = {cfg.peclet:.3g}), strain {cfg.shear.strain}, dt = "
           f"{cfg.run.timestep}, " + ("adaptive steps" if cfg.ends_by_strain else f"{cfg.n_steps} steps")
           + f", integrator {cfg.run.integrator}, engine {cfg.run.engine}", file=sys.stderr)
     state = run(cfg, args.out, args.from_state, progress=not args.quiet,

@@ -90,9 +90,6 @@ class ShearConfig:
         _check("shear.rate", self.rate, self.rate >= 0, ">= 0 (0 is an equilibrium run)")
         _check("shear.strain", self.strain, self.strain >= 0, ">= 0")
 
-    @property
-    def peclet(self) -> float:
-        return 0.75 * math.pi * self.rate
 
 
 @dataclass
@@ -241,6 +238,12 @@ class RunConfig:
         if self.run.steps:
             return self.run.steps
         return int(round(self.shear.strain / (self.shear.rate * self.run.timestep)))
+
+    @property
+    def peclet(self) -> float:
+        """Pe = 6π η0 a³ γ̇ / kT (a = d/2): (3/4)π γ̇ in the paper's units."""
+        kT = self.model.kT if self.model.kT > 0 else 1.0
+        return 6.0 * math.pi * self.model.solvent_viscosity * 0.125 * self.shear.rate / kT
 
     @property
     def ends_by_strain(self) -> bool:

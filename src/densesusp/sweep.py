@@ -39,7 +39,7 @@ class SweepPoint:
 
     @property
     def peclet(self) -> float:
-        return 0.75 * math.pi * self.rate
+        return self.config.peclet
 
 
 def _fmt(x: float) -> str:
@@ -185,7 +185,7 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
         ordered = LayerBondOrder().compute(frames[-1]).ordered_fraction
     row = {
         "point": point_dir.name, "volume_fraction": cfg.system.volume_fraction, "rate": cfg.shear.rate,
-        "peclet": cfg.shear.peclet, "friction": cfg.model.friction, "timestep": cfg.run.timestep,
+        "peclet": cfg.peclet, "friction": cfg.model.friction, "timestep": cfg.run.timestep,
         "strain_reached": total, "target_strain": cfg.shear.strain, "window": window,
         "viscosity_mean": mean, "viscosity_std": float(np.std(eta)) if len(eta) else float("nan"),
         "viscosity_sem": se, "ordered_fraction": ordered, "steady": steady,
