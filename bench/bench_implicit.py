@@ -9,6 +9,7 @@ Both integrators start from the same sheared state: ``--from`` a trajectory/chec
 steps as a run does, after a warm-up (numba compilation); the implicit runs start at the Δt their warm-up adapted
 to (the ramp from the explicit 2e-5 at 10 % a step is left out). Each run covers the same strain window. Printed: Markdown table (strain per
 wall-second, ratio to Verlet, mean Δt, mean CG iterations, mean viscosity over the window) for docs/implicit.md.
+``--lammps`` adds LAMMPS (1 MPI rank, velocity Verlet at the same Δt, its own loop time) on the same state and window.
 ``--friction`` switches the frictional contact model on (start from a frictional state, e.g. the last frame of a
 friction run, which carries the contact history); Verlet then runs at Δt = 2e-5, its stability limit with friction.
 All timings in one process, interleaved, so the ratio is meaningful on a shared machine.
@@ -81,6 +82,47 @@ def run_window(state, integrator, strain, threads, rate=10.0, sample_every=10, f
             "force_time": eng.force_time, "dt_last": eng._implicit.dt if eng._implicit is not None else eng.dt}
 
 
+class _Collector:
+    def __init__(self, sample_every):
+        self.sample_every, self.trajectory_every, self.checkpoint_every = sample_every, 10**9, 10**9
+        self.rows = []
+
+    def on_sample(self, state, row):
+        self.rows.append(row)
+
+    def on_frame(self, *a, **k):
+        pass
+
+    def on_checkpoint(self, *a, **k):
+        pass
+
+
+def lammps_window(state, strain, rate, friction, verlet_dt, sample_every=10):
+    """LAMMPS (1 rank) over the same strain window; strain per second from its own loop time."""
+    import re
+    import tempfile
+    from pathlib import Path
+
+    from densesusp.config import RunConfig
+    from densesusp.engines.lammps import LammpsEngine
+
+    cfg = RunConfig().replace(system__n_particles=state.n, shear__rate=rate, run__timestep=verlet_dt,
+                              model__friction=friction, run__progress=False)
+    steps = int(round(strain / (rate * verlet_dt)))
+    st = state.copy()
+    obs = _Collector(sample_every)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        LammpsEngine(cfg, ranks=1, workdir=tmp).run(st, steps, obs)
+        wall = time.perf_counter() - t0
+        text = (Path(tmp) / "log.lammps").read_text()
+        loop = sum(float(m) for m in re.findall(r"Loop time of ([0-9.eE+-]+) on", text)) or wall
+    eta = [r["viscosity"] for r in obs.rows]
+    return {"integrator": f"LAMMPS 1 rank, Δt {verlet_dt:g} (loop time)", "steps": steps, "wall": loop,
+            "strain_per_s": strain / loop, "dt": verlet_dt, "cg": float("nan"), "eta": float(np.mean(eta)),
+            "eta_sd": _block_error(eta), "us_per_step": 1e6 * loop / steps}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--from", dest="start", default=None, help="start state (.gsd trajectory or .npz checkpoint)")
@@ -94,6 +136,7 @@ def main(argv=None):
     ap.add_argument("--cg-tolerances", type=float, nargs="+", default=[1e-4])
     ap.add_argument("--preconditioners", nargs="+", default=["block_jacobi"])
     ap.add_argument("--friction", action="store_true", help="frictional contacts (start from a frictional state)")
+    ap.add_argument("--lammps", action="store_true", help="add LAMMPS (1 rank) on the same state and window")
     ap.add_argument("--verlet-dt", type=float, default=None,
                     help="Verlet's Δt (default: 2e-5 at γ̇ >= 2 or with friction, else min(1e-4, 2e-4/γ̇))")
     args = ap.parse_args(argv)
@@ -115,6 +158,8 @@ def main(argv=None):
     run_window(st, "verlet", 20 * args.rate * verlet_dt, args.threads, args.rate, **common)
     rows = [run_window(st, "verlet", args.strain, args.threads, args.rate, **common)]
     rows[0]["integrator"] = f"verlet, Δt {verlet_dt:g}"
+    if args.lammps:
+        rows.append(lammps_window(st, args.strain, args.rate, args.friction, verlet_dt))
     for f in args.fractions:
         for pc in args.preconditioners:
             for tol in args.cg_tolerances:
