@@ -64,6 +64,29 @@ def test_friction_points_follow_their_frictionless_parent():
     assert fric.config.run.timestep <= 2e-5 and fric.config.model.friction
 
 
+@pytest.mark.parametrize("parallel", [1, 2])
+def test_a_frictional_point_starts_when_its_parent_is_done(tmp_path, parallel):
+    """The frictional point of a rate runs as soon as that rate's frictionless point is done (one worker: right
+    after it), continuing its strain and state."""
+    data = tiny_sweep_config().to_dict()
+    data["sweep"].update(friction=[False, True], friction_strain=0.01, parallel=parallel)
+    from densesusp.config import RunConfig
+
+    messages = []
+    rows = sweep.run_sweep(RunConfig.from_dict(data), tmp_path, log=messages.append, progress=False)
+    done = [m.split()[2] for m in messages if m.startswith("sweep: point")]
+    assert sorted(done) == sorted(r["point"] for r in rows) and len(done) == 4
+    for rate in ("10", "15"):
+        assert done.index(f"phi0.45_rate{rate}_frictionless") < done.index(f"phi0.45_rate{rate}_friction")
+    if parallel == 1:
+        assert done == ["phi0.45_rate10_frictionless", "phi0.45_rate10_friction", "phi0.45_rate15_frictionless",
+                        "phi0.45_rate15_friction"]
+    info = json.loads((tmp_path / "points" / "phi0.45_rate10_friction" / "run.json").read_text())
+    assert info["start_strain"] == pytest.approx(0.03, rel=1e-6)  # counted on from the parent's end
+    fric = [r for r in rows if r["friction"]]
+    assert all(0.007 <= r["strain_reached"] <= 0.0101 for r in fric)  # within one sample interval of 0.01
+
+
 def test_interrupted_sweep_resumes_without_redoing_or_losing(tmp_path, monkeypatch):
     cfg = tiny_sweep_config()
 

@@ -7,8 +7,8 @@
       points/phi0.54_rate10_friction/      continues the frictionless point with friction switched on
       summary.csv, summary.json          one row per point: Pe, steady viscosity mean ± std, ordered fraction, ...
 
-Frictionless points run in parallel on the local cores (``sweep.parallel``; each point on one thread); frictional
-points start when their frictionless parent is done. A sweep that is interrupted picks up where it stopped:
+Frictionless points run in parallel on the local cores (``sweep.parallel``; each point on one thread); a frictional
+point starts as soon as its frictionless parent is done. A sweep that is interrupted picks up where it stopped:
 finished points are skipped, unfinished ones resume from their checkpoints, without losing or duplicating samples.
 """
 
@@ -19,7 +19,7 @@ import math
 import multiprocessing
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,39 +119,46 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
             log(f"sweep: preparing the amorphous start at phi = {phi}")
             prepare(config.replace(system__volume_fraction=phi), path.parent, log=log, progress=progress)
     by_name = {p.name: p for p in points}
-    stages = [[p for p in points if not p.friction], [p for p in points if p.friction]]
+    children = {p.name: [c for c in points if c.parent == p.name] for p in points if not p.friction}
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(points), desc="sweep points", unit="point", file=sys.stderr)
-    for stage in stages:
-        if not stage:
-            continue
-        jobs = []
-        for p in stage:
-            point_dir = out / "points" / p.name
-            if p.parent:
-                start = str(out / "points" / by_name[p.parent].name / "trajectory.gsd")
-            else:
-                start = str(_prepared_path(out, p.volume_fraction))
-            jobs.append((p.config.to_toml(), str(point_dir), start))
-        if workers == 1:
-            for job in jobs:
-                _run_point(*job)
-                if bar is not None:
-                    bar.update(1)
-                log(f"sweep: point {Path(job[1]).name} done")
+
+    def job(p: SweepPoint):
+        point_dir = out / "points" / p.name
+        if p.parent:
+            start = str(out / "points" / by_name[p.parent].name / "trajectory.gsd")
         else:
-            # spawn, not fork: the parent may already run numba's OpenMP threads (it prepared the start state),
-            # and GNU OpenMP aborts a forked child
-            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-                futures = {pool.submit(_run_point, *job): job for job in jobs}
-                for fut in as_completed(futures):
+            start = str(_prepared_path(out, p.volume_fraction))
+        return p.config.to_toml(), str(point_dir), start
+
+    def finished(name: str) -> None:
+        if bar is not None:
+            bar.update(1)
+        log(f"sweep: point {name} done")
+
+    # a frictional point starts as soon as its frictionless parent is done (not after all of them)
+    roots = [p for p in points if not p.friction]
+    if workers == 1:
+        for p in roots:
+            for q in [p] + children[p.name]:
+                _run_point(*job(q))
+                finished(q.name)
+    else:
+        # spawn, not fork: the parent may already run numba's OpenMP threads (it prepared the start state),
+        # and GNU OpenMP aborts a forked child
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            pending = {pool.submit(_run_point, *job(p)): p for p in roots}
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    p = pending.pop(fut)
                     fut.result()
-                    if bar is not None:
-                        bar.update(1)
-                    log(f"sweep: point {Path(futures[fut][1]).name} done")
+                    finished(p.name)
+                    for c in children.get(p.name, []):
+                        pending[pool.submit(_run_point, *job(c))] = c
     if bar is not None:
         bar.close()
     rows = [summarize_point(out / "points" / p.name, p) for p in points]
