@@ -5,7 +5,8 @@
 For each point of the sweep: η (σ_xz/η0γ̇, standard error of 10 block means) and η_nb (without the zero-mean
 Brownian virial) in consecutive strain windows, with the kinetic temperature, pressure and — from the trajectory
 frames in the window — the ordered fraction (ψ6 > 0.6), the contrast of ρ(z), the number of density peaks and their
-spacing (meaningful where the contrast is large); frictional
+spacing (meaningful where the contrast is large), and S_max/N of the last frame in the window (the largest Bragg
+peak over N, with the angle of its plane normal from z); frictional
 points add contacts, sliding fraction and overlaps (mean, 99th percentile and maximum over the frames' contacts).
 Printed as Markdown.
 """
@@ -21,7 +22,7 @@ import numpy as np
 
 def frame_stats(traj: Path, lo: float, hi: float, stiffness: float, max_frames: int = 6) -> dict:
     """Ordered fraction, layers and (friction) overlaps δ = F_n/k over up to ``max_frames`` frames in [lo, hi]."""
-    from densesusp.analysis import DensityProfile, LayerBondOrder, read_frames
+    from densesusp.analysis import DensityProfile, LayerBondOrder, StructureFactor, read_frames
     from densesusp.analysis.frame import gsd_length
 
     if not traj.exists() or gsd_length(traj) == 0:
@@ -36,6 +37,9 @@ def frame_stats(traj: Path, lo: float, hi: float, stiffness: float, max_frames: 
            "layers": float(np.mean([d.n_layers for d in dens])),
            "spacing": float(np.nanmean([d.layer_spacing for d in dens])),
            "contrast": float(np.mean([d.contrast for d in dens]))}
+    sf = StructureFactor().compute(frames[-1])
+    top = sf.peaks(1)[0]
+    out.update(crystallinity=sf.crystallinity, tilt=float(np.degrees(np.arccos(min(1.0, abs(top["normal"][2]))))))
     if overlaps:
         o = np.concatenate(overlaps)
         out.update(ov_mean=float(o.mean()), ov_99=float(np.quantile(o, 0.99)), ov_max=float(o.max()))
@@ -56,7 +60,7 @@ def point_table(point: Path, window: float, every: float) -> list[str]:
     end = strain[-1]
     edges = list(np.arange(s0, end - 1e-9, every)) + [end]
     friction = "contacts" in t
-    head = "| strain | η | η_nb | T | P | ordered | ρ(z) contrast | layers (spacing) |" + (
+    head = "| strain | η | η_nb | T | P | ordered | ρ(z) contrast | layers (spacing) | S_max/N (tilt) |" + (
         " contacts | sliding | overlap mean / 99 % / max |" if friction else "")
     lines = [f"**{point.name}**", "", head, "|" + "---|" * (head.count("|") - 1)]
     windows = list(zip(edges[:-1], edges[1:]))
@@ -72,7 +76,8 @@ def point_table(point: Path, window: float, every: float) -> list[str]:
         row = (f"| {lo:.4g}–{hi:.4g} | {m:.2f} ± {e:.2f} | {mn:.2f} ± {en:.2f} | {np.mean(t['temperature'][sel]):.2f} "
                f"| {np.mean(t['pressure'][sel]):.1f} | {fs.get('ordered', float('nan')):.2f} | "
                f"{fs.get('contrast', float('nan')):.2f} | "
-               f"{fs.get('layers', float('nan')):.0f} ({fs.get('spacing', float('nan')):.3f}) |")
+               f"{fs.get('layers', float('nan')):.0f} ({fs.get('spacing', float('nan')):.3f}) | "
+               f"{fs.get('crystallinity', float('nan')):.2f} ({fs.get('tilt', float('nan')):.0f}°) |")
         if friction:
             row += (f" {np.mean(t['contacts'][sel]):.0f} | {np.mean(t['sliding_fraction'][sel]):.2f} | "
                     f"{100 * fs.get('ov_mean', np.nan):.2f} / {100 * fs.get('ov_99', np.nan):.2f} / "

@@ -5,6 +5,7 @@ import pytest
 
 from densesusp.analysis import RDF3D, Frame, InLayerRDF, LocalVolumeFraction
 from densesusp.analysis.testing import fcc_at, ideal_gas, triangular_layers
+from densesusp.box import LeesEdwardsBox
 
 
 @pytest.mark.parametrize("strain", [0.0, 0.25])
@@ -57,3 +58,65 @@ def test_in_layer_g_triangular_peaks():
         sel = np.abs(g.r - r0) < 0.1
         assert shell[sel].sum() == pytest.approx(nn)
     assert shell[g.r < 0.9].sum() == 0
+
+
+# ---------------------------------------------------------------------------- structure factor
+def _fcc_frame(strain=0.0, cells=5):
+    pos, lengths = fcc_at(cells, 0.54)
+    box = LeesEdwardsBox(*lengths, strain=strain)
+    pos = pos.copy()
+    pos[:, 0] += box.shift * pos[:, 2] / box.lz  # the lattice sheared with the cell (a3 = (shift, 0, Lz))
+    return Frame.from_arrays(pos, box), lengths
+
+
+@pytest.mark.parametrize("strain", [0.0, 0.37, 7.81])
+def test_structure_factor_fcc_bragg_peaks_in_a_sheared_box(strain):
+    """fcc with 5 cells per side, sheared with its cell: S = N exactly where the unsheared lattice has a Bragg
+    peak (n = 5 h with h all even or all odd) and 0 everywhere else, for any tilt."""
+    from densesusp.analysis.structure_factor import StructureFactor
+
+    frame, lengths = _fcc_frame(strain)
+    a = lengths[0] / 5
+    sf = StructureFactor(k_min=0.5 * 2 * np.pi / a, k_max=3.0 * 2 * np.pi / a).compute(frame)
+    n = sf.indices
+    h = n // 5
+    bragg = np.all(n % 5 == 0, axis=1) & ((h % 2 == 0).all(axis=1) | (h % 2 == 1).all(axis=1))
+    assert bragg.sum() >= 10
+    np.testing.assert_allclose(sf.S[bragg], frame.n, rtol=1e-9)
+    assert np.all(sf.S[~bragg] < 1e-6 * frame.n)
+    assert sf.crystallinity == pytest.approx(1.0)
+    p = sf.peaks(1)[0]
+    assert p["spacing"] == pytest.approx(2 * np.pi / np.linalg.norm(sf.k[0]))
+
+
+def test_structure_factor_ideal_gas_is_about_one():
+    from densesusp.analysis.structure_factor import StructureFactor
+
+    pos, lengths = ideal_gas(2000, 12.0, seed=3)
+    sf = StructureFactor().compute(Frame.from_arrays(pos, lengths, strain=0.3))
+    assert sf.S.mean() == pytest.approx(1.0, abs=0.1)
+    assert sf.crystallinity < 0.01
+
+
+def test_structure_factor_finds_layers_tilted_about_the_flow_axis():
+    """Particles on the lattice planes of n = (0, 1, 7) (normal tilted by 8° from z about the flow axis), at random
+    in each plane: ρ(z) is flat, S(0, 1, 7) = N; the same planes normal to z, n = (0, 0, 7): ρ(z) is layered."""
+    from densesusp.analysis import DensityProfile
+    from densesusp.analysis.structure_factor import StructureFactor
+
+    rng = np.random.default_rng(4)
+    L = 12.0
+    m = rng.integers(0, 7, 2000)
+    x, y = rng.uniform(0, L, (2, 2000))
+    tilted = np.stack([x, y, (m - y / L) * L / 7], axis=1)
+    flat = np.stack([x, y, m * L / 7 + 0.3], axis=1)
+    results = {}
+    for name, pos in (("tilted", tilted), ("flat", flat)):
+        frame = Frame.from_arrays(pos, L)
+        sf = StructureFactor(k_min=3.0, k_max=4.0).compute(frame)
+        results[name] = (sf.peaks(1)[0], DensityProfile().compute(frame).contrast)
+    (pt, ct), (pf, cf) = results["tilted"], results["flat"]
+    assert pt["n"] == (0, 1, 7) and pt["S"] == pytest.approx(2000, rel=1e-9)
+    assert pf["n"] == (0, 0, 7) and pf["S"] == pytest.approx(2000, rel=1e-9)
+    assert np.degrees(np.arccos(abs(pt["normal"][2]))) == pytest.approx(np.degrees(np.arctan(1 / 7)), abs=1e-6)
+    assert cf > 5 * ct  # ρ(z) sees the flat layers only

@@ -14,6 +14,7 @@ from .rheology import Rheology, block_average, read_thermo, steady_state_start
 from .steinhardt import REFERENCE as STEINHARDT_REFERENCE
 from .steinhardt import SteinhardtOrder
 from .stress import StressLocalisation, TimeAveragedStress
+from .structure_factor import StructureFactor
 
 
 def analyze(*args, **kwargs):
@@ -25,6 +26,7 @@ def analyze(*args, **kwargs):
 
 __all__ = [
     "Frame", "frame_from_gsd", "read_frames", "DensityProfile", "InLayerRDF", "RDF3D", "LayerBondOrder",
-    "LocalVolumeFraction", "StressLocalisation", "TimeAveragedStress", "ContactNetwork", "SteinhardtOrder",
+    "LocalVolumeFraction", "StructureFactor", "StressLocalisation", "TimeAveragedStress", "ContactNetwork",
+    "SteinhardtOrder",
     "STEINHARDT_REFERENCE", "Rheology", "read_thermo", "block_average", "steady_state_start", "analyze",
 ]

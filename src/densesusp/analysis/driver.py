@@ -4,7 +4,8 @@
 analysis class to frames ``start:stop:stride`` with a progress bar, and writes into ``out_dir``:
 
 - ``summary.json``: parameters, per-frame scalars (step, strain, ordered_fraction, mean_psi6, mean_psi4,
-  mean_q4, mean_q6, layer_spacing, n_layers, layer_contrast, mean_local_phi, high_stress_fraction,
+  mean_q4, mean_q6, layer_spacing, n_layers, layer_contrast, crystallinity and the top Bragg peak (frames up to
+  ``STRUCTURE_FACTOR_MAX_N`` particles: the cost grows as N²), mean_local_phi, high_stress_fraction,
   stress quantile threshold, contact-network numbers), and the rheology of ``thermo.csv`` when present;
 - ``particles.npz``: per particle of the last analysed frame (psi6, psi4, psi6_coarse, psi4_coarse, q4, q6,
   w4hat, w6hat, local_phi, sigma_xz and its parts when present, cluster label with contacts, positions);
@@ -28,6 +29,7 @@ from .local_density import LocalVolumeFraction
 from .pair_correlation import RDF3D, InLayerRDF
 from .rheology import Rheology
 from .steinhardt import SteinhardtOrder
+from .structure_factor import StructureFactor
 from .stress import StressLocalisation, TimeAveragedStress
 
 
@@ -64,6 +66,9 @@ def _clean(x):
     return x
 
 
+STRUCTURE_FACTOR_MAX_N = 20000  # S(k) over the first-peak shell: ≈ 0.3 s at N = 2048, ∝ N² beyond
+
+
 def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5.0, local_radius=5.0,
                   stress_threshold=15000.0, stress_quantile=0.99, contacts=True, steinhardt=True, rdf3d=True,
                   gr_xy=True):
@@ -81,6 +86,8 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         objs["gr3d"] = RDF3D(r_max=min(gr_r_max, 0.9 * half)).compute(frame)
     if steinhardt:
         objs["steinhardt"] = SteinhardtOrder().compute(frame)
+    if frame.n <= STRUCTURE_FACTOR_MAX_N:
+        objs["structure_factor"] = StructureFactor().compute(frame)
     if frame.stress is not None:
         objs["stress"] = StressLocalisation(stress_threshold, stress_quantile).compute(
             frame, local_phi=objs["local_phi"].local_phi)
@@ -100,6 +107,12 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         s["mean_q4"] = objs["steinhardt"].mean_q4
         s["mean_q6"] = objs["steinhardt"].mean_q6
         s["mean_w6hat"] = float(np.mean(objs["steinhardt"].w6hat))
+    if "structure_factor" in objs:
+        top = objs["structure_factor"].peaks(1)
+        s["crystallinity"] = objs["structure_factor"].crystallinity
+        if top:
+            s.update(bragg_index=list(top[0]["n"]), bragg_spacing=top[0]["spacing"],
+                     bragg_normal=list(top[0]["normal"]))
     if "stress" in objs:
         st = objs["stress"]
         s.update(high_stress_fraction=st.high_fraction, stress_threshold=st.threshold,

@@ -1,0 +1,91 @@
+"""Static structure factor on the reciprocal lattice of the sheared box: Bragg peaks of shear-induced crystals.
+
+    S(k) = |Σ_j exp(i k·r_j)|² / N
+
+at the wave vectors compatible with the Lees–Edwards periodicity. The box's lattice vectors are a1 = (Lx, 0, 0),
+a2 = (0, Ly, 0), a3 = (s, 0, Lz) with s the x-shift of the image across z (``box.shift``), so
+
+    k(n1, n2, n3) = 2π ( n1/Lx,  n2/Ly,  (n3 − n1 s/Lx) / Lz ),
+
+for integer n, and k·a_i = 2π n_i. A liquid has S ≈ 1 (S → S(k) of the liquid), a crystal whose planes fit the box
+has S ≈ N·exp(−k²⟨u²⟩) at its reciprocal vectors. Unlike ρ(z) and the z-slab ψ6, which see only layers normal to
+the gradient, the peaks find a crystal in any orientation the box admits: e.g. sliding hexagonal layers tilted
+about the flow axis (docs/validation.md, the study at γ̇ = 1). S(−k) = S(k), so only one of each pair is listed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class StructureFactor:
+    """S(k) on the box's reciprocal lattice for k_min ≤ |k| ≤ k_max.
+
+    Parameters
+    ----------
+    k_min, k_max: the shell of |k| searched (default 5.5 … 9: the first peak of a dense suspension, 2π/0.9 ≈ 7).
+    chunk: wave vectors evaluated at once (memory N × chunk).
+    """
+
+    def __init__(self, k_min: float = 5.5, k_max: float = 9.0, chunk: int = 2000):
+        if not 0 < k_min < k_max:
+            raise ValueError(f"StructureFactor: need 0 < k_min < k_max, got k_min = {k_min}, k_max = {k_max}")
+        self.k_min, self.k_max, self.chunk = float(k_min), float(k_max), int(chunk)
+
+    def wave_vectors(self, box) -> tuple[np.ndarray, np.ndarray]:
+        """(n (M, 3) integers, k (M, 3)) in the shell, one of each ±k pair."""
+        lx, ly, lz, s = box.lx, box.ly, box.lz, box.shift
+        m = [int(np.ceil(self.k_max * length / (2 * np.pi))) + 1 for length in (lx, ly, lz)]
+        m[2] += int(np.ceil(m[0] * abs(s) / lx))  # the tilt moves k_z by n1 s/(Lx Lz)
+        axes = [np.arange(-mi, mi + 1) for mi in m]
+        n = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        k = 2 * np.pi * np.stack([n[:, 0] / lx, n[:, 1] / ly, (n[:, 2] - n[:, 0] * s / lx) / lz], axis=1)
+        kk = np.linalg.norm(k, axis=1)
+        # one of ±k: the first nonzero component of n positive
+        first = np.where(n[:, 0] != 0, n[:, 0], np.where(n[:, 1] != 0, n[:, 1], n[:, 2]))
+        sel = (kk >= self.k_min) & (kk <= self.k_max) & (first > 0)
+        return n[sel], k[sel]
+
+    def compute(self, frame) -> "StructureFactor":
+        pos = np.asarray(frame.positions, dtype=np.float64)
+        n, k = self.wave_vectors(frame.box)
+        s = np.empty(len(k))
+        for c in range(0, len(k), self.chunk):
+            phase = pos @ k[c:c + self.chunk].T
+            s[c:c + self.chunk] = (np.cos(phase).sum(axis=0) ** 2 + np.sin(phase).sum(axis=0) ** 2) / len(pos)
+        order = np.argsort(s)[::-1]
+        self._n, self._k, self._s = n[order], k[order], s[order]
+        self._count = len(pos)
+        return self
+
+    @property
+    def indices(self) -> np.ndarray:
+        """(M, 3) integer reciprocal-lattice indices, sorted by S descending."""
+        return self._n
+
+    @property
+    def k(self) -> np.ndarray:
+        return self._k
+
+    @property
+    def S(self) -> np.ndarray:
+        return self._s
+
+    @property
+    def peak(self) -> float:
+        """The largest S in the shell."""
+        return float(self._s[0]) if len(self._s) else float("nan")
+
+    @property
+    def crystallinity(self) -> float:
+        """Largest S divided by N: ≈ 0 for a liquid (S ~ 1), → 1 for a perfect crystal that fits the box."""
+        return self.peak / self._count
+
+    def peaks(self, count: int = 6) -> list[dict]:
+        """The ``count`` largest: index n, |k|, the unit normal of the planes and S."""
+        out = []
+        for n, k, s in zip(self._n[:count], self._k[:count], self._s[:count]):
+            kk = float(np.linalg.norm(k))
+            out.append({"n": tuple(int(v) for v in n), "k": kk, "spacing": 2 * np.pi / kk,
+                        "normal": tuple(float(v) for v in k / kk), "S": float(s)})
+        return out
