@@ -17,8 +17,8 @@ DT = 2e-5
 
 def friction_engine(state, mu=1.0, k=K, dt=DT, lubrication=False, brownian=False, drag=False, rate=0.0, kT=0.0,
                     threads=1, **cfg):
-    config = base_config(shear__rate=max(rate, 1.0), model__friction=True, model__friction_coefficient=mu,
-                         model__contact_stiffness=k, run__timestep=dt, **cfg)
+    config = base_config(shear__rate=cfg.pop("shear__rate", max(rate, 1.0)), model__friction=True,
+                         model__friction_coefficient=mu, model__contact_stiffness=k, run__timestep=dt, **cfg)
     eng = NativeEngine(config, threads=threads, kT=kT, rate=rate,
                        settings=ForceSettings(lubrication=lubrication, brownian=brownian, repulsion=True, drag=drag))
     eng.start(state)
@@ -256,7 +256,7 @@ def test_implicit_step_advances_the_spring_by_the_slip_of_its_drift():
     st.omegas[0] = [0.4, 0.0, -1.0]
     st.omegas[1] = [-0.2, 0.7, 0.3]
     eng = friction_engine(st, dt=dt, lubrication=True, drag=True, run__integrator="implicit", run__adaptive=False,
-                          run__cg_tolerance=1e-13)
+                          run__cg_tolerance=1e-13, shear__rate=10.0)  # the engine runs at rate 0
     expected = np.zeros(3)
     for m in range(6):
         u0, w0 = st.velocities.copy(), st.omegas.copy()

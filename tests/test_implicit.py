@@ -297,6 +297,10 @@ def test_config_validation():
         base_config(run__integrator="euler")
     with pytest.raises(ConfigError, match="run.timestep"):
         base_config(run__integrator="implicit", run__timestep=5e-3, run__dt_max=1e-3)
+    # friction: validated at γ̇ = 10 only (Brownian pairs pile up at contact at low rates)
+    with pytest.raises(ConfigError, match="model.friction = true at shear.rate = 1"):
+        base_config(run__integrator="implicit", model__friction=True, shear__rate=1.0)
+    base_config(run__integrator="implicit", model__friction=True, shear__rate=10.0)
     with pytest.raises(ConfigError, match="run.cg_tolerance"):
         base_config(run__integrator="implicit", run__cg_tolerance=0.0)
     with pytest.raises(ConfigError, match="run.dt_min"):

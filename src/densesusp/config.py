@@ -171,6 +171,7 @@ class RunSettings:
 
 
 PAPER_RATES = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0]
+IMPLICIT_FRICTION_MIN_RATE = 10.0  # the implicit step with friction is validated at γ̇ = 10, wrong at 0.1 and 1
 
 
 @dataclass
@@ -268,6 +269,12 @@ class RunConfig:
                f"interaction range plus skin ({minimum:.3g} d): use more particles")
         if self.shear.rate == 0 and self.run.steps == 0:
             raise ConfigError("run.steps = 0 is not allowed when shear.rate = 0: an equilibrium run needs run.steps")
+        if self.model.friction and self.run.integrator == "implicit" and self.shear.rate < IMPLICIT_FRICTION_MIN_RATE:
+            raise ConfigError(
+                f"run.integrator = 'implicit' is not allowed with model.friction = true at shear.rate = "
+                f"{self.shear.rate:g} (< {IMPLICIT_FRICTION_MIN_RATE:g}): without a mobility-gradient drift the "
+                "implicit step lets Brownian pairs accumulate at contact (3-4x Verlet's contacts at rates 0.1 and 1, "
+                "docs/implicit.md); use run.integrator = 'verlet' with run.timestep <= 2e-5")
         if self.model.friction and self.shear.rate == 0 and self.model.contact_stiffness == 0:
             raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "
                               "the paper's k = 1e4 * rate vanishes; give the stiffness explicitly")

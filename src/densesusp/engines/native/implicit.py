@@ -51,6 +51,17 @@ the noise covariance becomes kT (2R/Δt + R M⁻¹ R) and the stationary covaria
 price: position diffusion of mode λ overestimated by 1 + λΔt/2). The pair part of R w is a Brownian force (zero
 mean given x) and is counted in the Brownian virial.
 
+Configurations: a known bias. R depends on the configuration (a_sq ∝ 1/h). For modes with λΔt ≪ 1 the step is
+inertial Langevin dynamics and samples the right distribution without a drift term (shared/MODEL.md). For modes
+with λΔt ≫ 1 — the squeeze of pairs closer than ≈ 0.01 d at Δt ≈ 1e-3 — it becomes Euler–Maruyama overdamped
+Brownian dynamics with the mobility taken at the start of the step (Itô), which needs the drift kT ∇·R⁻¹ to sample
+the Boltzmann distribution; without it the gap density of such pairs is weighted by ≈ a_sq(h), i.e. pairs
+accumulate at small gaps. With the Yukawa barrier this shows as a repulsion pressure 4–7 % high (25 % at η0 = 10);
+with frictional contacts (no barrier) at low rate it is gross: at γ̇ = 0.1, 3–4× the contacts of velocity Verlet
+(docs/implicit.md). Hence ``RunConfig`` refuses the implicit step with friction below γ̇ = 10 (validated there),
+and the viscosity — which agrees with Verlet frictionless at γ̇ = 1 and 10 — is the validated output; a drift
+correction (Fixman's midpoint or random finite differences) would remove the bias at the cost of a second solve.
+
 Adaptive step (``[run] adaptive = true``). After each solve, with Δu_n the normal relative velocity of a
 lubricated pair (Lees–Edwards jump included) and v' = v − u∞ the peculiar velocity,
 
