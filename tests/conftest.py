@@ -78,3 +78,27 @@ def sheared_lattice_state(n=500, phi=0.5, seed=3, rate=1.0, affine=0.03, jitter=
     st.seed = seed
     st.shear_rate = rate  # the velocities already carry the affine flow
     return st
+
+
+class Killed(Exception):
+    """Raised inside a run's observer to stand in for a killed process."""
+
+
+def run_until_killed(monkeypatch, config, out, start, kill_step: int) -> None:
+    """``simulation.run`` of ``config`` in ``out`` from ``start``, killed at the sample of step ``kill_step``
+    (after the sample is written, as a signal between steps would leave it); the observer is restored after."""
+    import pytest
+
+    from densesusp import simulation
+
+    original = simulation.RunObserver.on_sample
+
+    def dying(self, state, row):
+        original(self, state, row)
+        if state.step == kill_step:
+            raise Killed
+
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
+    with pytest.raises(Killed):
+        simulation.run(config, out, start, progress=False, prepare_log=lambda m: None)
+    monkeypatch.setattr(simulation.RunObserver, "on_sample", original)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import base_config, dense_state, two_sphere_state
+from conftest import base_config, dense_state, run_until_killed, two_sphere_state
 from densesusp.engines.native import ForceSettings, NativeEngine
 
 A = 0.5
@@ -526,20 +526,7 @@ def test_frictional_resume_gives_identical_trajectory(tmp_path, prepared_054, mo
     cfg = friction_run_config(run__integrator=integrator, run__steps=400)
     full = simulation.run(cfg, tmp_path / "full", prepared_054, progress=False, prepare_log=lambda m: None)
 
-    class Killed(Exception):
-        pass
-
-    original = simulation.RunObserver.on_sample
-
-    def dying(self, state, row):
-        original(self, state, row)
-        if state.step == 180:
-            raise Killed
-
-    monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
-    with pytest.raises(Killed):
-        simulation.run(cfg, tmp_path / "part", prepared_054, progress=False, prepare_log=lambda m: None)
-    monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
+    run_until_killed(monkeypatch, cfg, tmp_path / "part", prepared_054, 180)
     ck = State.load(tmp_path / "part" / "checkpoint.npz")
     assert ck.step == 150 and len(ck.contact_pairs) > 0 and np.abs(ck.contact_springs).max() > 0
     resumed = simulation.run(cfg, tmp_path / "part", progress=False, prepare_log=lambda m: None)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import base_config, dense_state
+from conftest import base_config, dense_state, run_until_killed
 from densesusp import simulation
 from densesusp.config import ConfigError
 from densesusp.engines.native import ForceSettings, NativeEngine
@@ -221,20 +221,7 @@ def test_adaptive_step_strain_thermo_and_exact_resume(tmp_path, monkeypatch):
     np.testing.assert_allclose(np.diff(t["time"]) * 10.0, np.diff(t["strain"]), rtol=1e-9)
     assert full.strain == pytest.approx(10.0 * full.time, rel=1e-12)
 
-    class Killed(Exception):
-        pass
-
-    original = simulation.RunObserver.on_sample
-
-    def dying(self, state, row):
-        original(self, state, row)
-        if state.step == 230:
-            raise Killed
-
-    monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
-    with pytest.raises(Killed):
-        simulation.run(cfg, tmp_path / "part", st, progress=False, prepare_log=lambda m: None)
-    monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
+    run_until_killed(monkeypatch, cfg, tmp_path / "part", st, 230)
     resumed = simulation.run(cfg, tmp_path / "part", progress=False, prepare_log=lambda m: None)
     np.testing.assert_array_equal(resumed.positions, full.positions)
     np.testing.assert_array_equal(resumed.velocities, full.velocities)
@@ -272,20 +259,7 @@ def test_adaptive_run_ends_at_the_configured_strain_and_resumes(tmp_path, monkey
     kill_at = 10 * (full.step // 15)  # a sample step past the first checkpoint, before the end
     assert 50 < kill_at < full.step
 
-    class Killed(Exception):
-        pass
-
-    original = simulation.RunObserver.on_sample
-
-    def dying(self, state, row):
-        original(self, state, row)
-        if state.step == kill_at:
-            raise Killed
-
-    monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
-    with pytest.raises(Killed):
-        simulation.run(cfg, tmp_path / "part", st, progress=False, prepare_log=lambda m: None)
-    monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
+    run_until_killed(monkeypatch, cfg, tmp_path / "part", st, kill_at)
     resumed = simulation.run(cfg, tmp_path / "part", progress=False, prepare_log=lambda m: None)
     assert resumed.step == full.step
     np.testing.assert_array_equal(resumed.positions, full.positions)

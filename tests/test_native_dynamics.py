@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import base_config
+from conftest import base_config, run_until_killed
 from densesusp import simulation
 from densesusp.engines.native import NativeEngine, SimulationUnstable
 from densesusp.io.gsd import read_state
@@ -99,20 +99,7 @@ def test_resume_gives_identical_trajectory(tmp_path, small_prepared, monkeypatch
     cfg = quick_config(tmp_path)  # 400 steps
     full = simulation.run(cfg, tmp_path / "full", small_prepared, progress=False, prepare_log=lambda m: None)
 
-    class Killed(Exception):
-        pass
-
-    original = simulation.RunObserver.on_sample
-
-    def dying(self, state, row):
-        original(self, state, row)
-        if state.step == 330:  # after the checkpoint at 300, before the end
-            raise Killed
-
-    monkeypatch.setattr(simulation.RunObserver, "on_sample", dying)
-    with pytest.raises(Killed):
-        simulation.run(cfg, tmp_path / "part", small_prepared, progress=False, prepare_log=lambda m: None)
-    monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
+    run_until_killed(monkeypatch, cfg, tmp_path / "part", small_prepared, 330)  # after the checkpoint at 300
     assert read_thermo(tmp_path / "part" / "thermo.csv")["step"][-1] == 330
     resumed = simulation.run(cfg, tmp_path / "part", progress=False, prepare_log=lambda m: None)
     assert resumed.step == full.step == 400
