@@ -88,10 +88,13 @@ def cmd_sweep(args) -> int:
 
     cfg = _load(args)
     rows = run_sweep(cfg, args.out, args.parallel, log=lambda m: print(m, file=sys.stderr), progress=not args.quiet)
-    print(f"{'point':42s} {'Pe':>8s} {'eta':>9s} {'+-std':>7s} {'ordered':>8s} {'strain':>7s} steady")
+    # ± the block standard error of the mean; eta_nb leaves out the zero-mean Brownian virial (smaller errors)
+    print(f"{'point':36s} {'Pe':>7s} {'eta':>9s} {'+-se':>7s} {'eta_nb':>9s} {'+-se':>7s} {'ordered':>8s} "
+          f"{'strain':>7s} steady")
     for r in rows:
-        print(f"{r['point']:42s} {r['peclet']:8.3g} {r['viscosity_mean']:9.3f} {r['viscosity_std']:7.2f} "
-              f"{r['ordered_fraction']:8.3f} {r['strain_reached']:7.3g} {r['steady']}")
+        nb, nb_se = r.get("viscosity_nonbrownian_mean", float("nan")), r.get("viscosity_nonbrownian_sem", float("nan"))
+        print(f"{r['point']:36s} {r['peclet']:7.3g} {r['viscosity_mean']:9.3f} {r['viscosity_sem']:7.2f} {nb:9.3f} "
+              f"{nb_se:7.2f} {r['ordered_fraction']:8.3f} {r['strain_reached']:7.3g} {r['steady']}")
     print(f"summary: {Path(args.out) / 'summary.csv'}", file=sys.stderr)
     return 0
 

@@ -167,7 +167,8 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
 
 
 def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: float | None = None) -> dict:
-    """Pe, steady viscosity (mean ± std over the last strain window), ordered fraction, strain, steady flag."""
+    """Pe, steady viscosity (mean, std of the samples, block standard error, and the non-Brownian estimate over the
+    last strain window: min(5, a third of the run)), ordered fraction, strain, steady flag."""
     from .analysis.bond_order import LayerBondOrder
     from .analysis.frame import read_frames
     from .analysis.rheology import block_average, steady_state_start, with_nonbrownian_viscosity
@@ -180,7 +181,8 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
     start_strain = float(info.get("start_strain", 0.0))
     sheared = strain - start_strain
     total = float(sheared[-1]) if len(sheared) else 0.0
-    window = window if window is not None else min(5.0, 0.5 * total)
+    # the paper's Δγ = 5 in steady state; shorter runs (frictional continuations): their last third
+    window = window if window is not None else min(5.0, total / 3.0)
     sel = sheared >= total - window
     eta = t["viscosity"][sel]
     mean, se = block_average(eta)

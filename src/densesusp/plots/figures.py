@@ -204,17 +204,16 @@ def contact_network(frame, out: Path) -> Path | None:
 
 
 def stress_through_switch(parent_dir: Path, child_dir: Path, out: Path) -> Path:
-    """Shear stress against strain through the switch from frictionless to frictional contacts."""
+    """Shear stress against strain through the switch from frictionless to frictional contacts (strain-bin means,
+    the zero-mean Brownian virial left out)."""
     plt = _plt()
-    from .rheology import running_mean
-
     fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
     for d, label, color in ((parent_dir, "frictionless", "C0"), (child_dir, "friction on", "C3")):
         t = read_thermo(d / "thermo.csv")
-        w = max(1, len(t["strain"]) // 50)
-        ax.plot(t["strain"], running_mean(t["sigma_xz"], w), color=color, label=label)
+        sxz = t["sigma_xz"] - t.get("sigma_xz_brownian", 0.0)
+        ax.plot(*strain_binned(t["strain"], sxz), color=color, label=label)
     ax.set_xlabel("strain γ")
-    ax.set_ylabel("σ_xz (running mean)")
+    ax.set_ylabel("σ_xz without the Brownian virial (bin means)")
     ax.set_title("shear stress through the friction switch")
     ax.legend(frameon=False)
     return _save(fig, out)
@@ -230,15 +229,18 @@ def viscosity_vs_peclet(rows: list[dict], out: Path) -> Path:
         if not sel:
             continue
         pe = [r["peclet"] for r in sel]
-        eta = [1.0 + r["viscosity_mean"] for r in sel]
-        err = [r["viscosity_std"] for r in sel]
+        # the non-Brownian estimate (same mean, less noise) with its block standard error; the sample std of an
+        # instantaneous stress is dominated by the Brownian virial (∝ 1/sqrt(Δt)) and says nothing about the mean
+        key = "viscosity_nonbrownian" if all("viscosity_nonbrownian_mean" in r for r in sel) else "viscosity"
+        eta = [1.0 + r[f"{key}_mean"] for r in sel]
+        err = [r.get(f"{key}_sem", r.get("viscosity_std")) for r in sel]
         ax.errorbar(pe, eta, yerr=err, marker="o", color=color, label=f"η_r, {label}", capsize=3)
         ax2.plot(pe, [r["ordered_fraction"] for r in sel], marker="s", mfc="none", ls="--", color=color,
                  label=f"ordered fraction, {label}")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("Pe = 6π η0 a³ γ̇ / kT")
-    ax.set_ylabel("η_r = 1 + σ_xz/(η0 γ̇)")
+    ax.set_ylabel("η_r = 1 + σ_xz/(η0 γ̇)  (± block s.e.)")
     ax2.set_ylabel("fraction with ψ6 > 0.6")
     ax2.set_ylim(0, 1)
     h1, l1 = ax.get_legend_handles_labels()
@@ -263,12 +265,26 @@ def ordered_fraction_series(traj: Path, max_frames: int = 40) -> tuple[np.ndarra
     return np.asarray(strain), np.asarray(ordered)
 
 
+def strain_binned(strain, values, min_width: float = 0.2, max_bins: int = 100):
+    """Means of ``values`` in strain bins of width max(range/max_bins, min_width): (bin centres, means)."""
+    strain, values = np.asarray(strain, dtype=float), np.asarray(values, dtype=float)
+    if len(strain) == 0:
+        return strain, values
+    lo, hi = strain[0], strain[-1]
+    width = max((hi - lo) / max_bins, min_width)
+    k = np.minimum(((strain - lo) / width).astype(np.int64), max(int((hi - lo) / width), 1) - 1)
+    counts = np.bincount(k)
+    sums = np.bincount(k, weights=values)
+    ok = counts > 0
+    return lo + (np.flatnonzero(ok) + 0.5) * width, sums[ok] / counts[ok]
+
+
 def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]], out: Path) -> Path:
     """The paper's Fig. 1b and 5a with the ordering behind them: for each rate (``(rate, frictionless run,
     frictional continuation or None)``) η against strain, solid frictionless, dashed after the friction switch
     (log scale), and below the ordered fraction (ψ6 > 0.6) of the trajectory frames."""
     plt = _plt()
-    from .rheology import running_mean
+    from ..analysis.rheology import with_nonbrownian_viscosity
 
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True, constrained_layout=True,
                                    gridspec_kw={"height_ratios": [3, 2]})
@@ -277,16 +293,15 @@ def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]],
         for run, style, tag in ((parent, "-", ""), (child, "--", ", friction on")):
             if run is None or not (run / "thermo.csv").exists():
                 continue
-            t = read_thermo(run / "thermo.csv")
-            w = max(1, len(t["strain"]) // 200)
-            eta = running_mean(t["viscosity"], w)
-            ax1.plot(t["strain"], np.where(eta > 0, eta, np.nan), style, color=color, lw=1.5,
-                     label=f"γ̇ = {rate:g}{tag}")
+            t = with_nonbrownian_viscosity(read_thermo(run / "thermo.csv"))
+            key = "viscosity_nonbrownian" if "viscosity_nonbrownian" in t else "viscosity"
+            s_mid, eta = strain_binned(t["strain"], t[key])
+            ax1.plot(s_mid, np.where(eta > 0, eta, np.nan), style, color=color, lw=1.5, label=f"γ̇ = {rate:g}{tag}")
             s, f = ordered_fraction_series(run / "trajectory.gsd")
             if len(s):
                 ax2.plot(s, f, style, marker="o", ms=3, color=color, label=f"γ̇ = {rate:g}{tag}")
     ax1.set_yscale("log")
-    ax1.set_ylabel("η / η0 (running mean)")
+    ax1.set_ylabel("η / η0 (non-Brownian, strain-bin means)")
     ax1.set_title("viscosity and order against strain")
     ax1.legend(frameon=False, fontsize=8, ncol=2)
     ax2.set_xlabel("strain γ")
