@@ -360,3 +360,50 @@ def test_sheared_viscosity_matches_verlet():
     print("viscosity (mean, error):", out)
     (ee, se), (ei, si) = out["verlet"], out["implicit"]
     assert abs(ee - ei) < 3 * math.hypot(se, si) + 0.05 * abs(ee), out
+
+
+def test_drift_term_is_minus_kT_times_the_divergence_contraction():
+    """``drift_force`` with W = each translational unit vector e_k in turn sums to −kT Σ_k (∂_k R) A⁻¹ e_k, computed
+    here from the dense matrices at displaced positions; for two close spheres it pushes them apart along n."""
+    from conftest import two_sphere_state
+
+    n = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+    st = two_sphere_state(1.0 + 0.01, n)
+    cfg = base_config(shear__rate=1.0, run__integrator="implicit", run__timestep=1e-3, run__steps=1,
+                      run__adaptive=False, run__implicit_drift=True, run__cg_tolerance=1e-14)
+    eng = NativeEngine(cfg, threads=1, kT=1.0, rate=0.0, settings=ForceSettings(repulsion=False))
+    eng.start(st)
+    imp = eng._implicit
+    imp.prepare(st)
+
+    def dense(inertia, positions=None):
+        s = st.copy()
+        if positions is not None:
+            s.positions = positions
+        imp.prepare(s)
+        m = np.zeros((12, 12))
+        for k in range(12):
+            e = np.zeros((2, 6))
+            e.flat[k] = 1.0
+            m[:, k] = imp.apply(e, inertia=inertia).ravel()
+        return m
+
+    a_inv = np.linalg.inv(dense(True))
+    exact = np.zeros(12)
+    h = 1e-6
+    for k in [c for c in range(12) if c % 6 < 3]:  # translations only: R does not depend on orientations
+        dp = np.zeros((2, 3))
+        dp[k // 6, k % 6] = h
+        d_r = (dense(False, st.positions + dp) - dense(False, st.positions - dp)) / (2 * h)
+        e = np.zeros(12)
+        e[k] = 1.0
+        exact -= d_r @ (a_inv @ e)
+    imp.prepare(st)
+    total = np.zeros((2, 6))
+    for k in [c for c in range(12) if c % 6 < 3]:
+        w = np.zeros((2, 6))
+        w.flat[k] = 1.0
+        total += imp.drift_force(st, w)
+    np.testing.assert_allclose(total.ravel(), exact, rtol=1e-4, atol=1e-9 * np.abs(exact).max())
+    assert np.dot(total[1, :3], n) > 0 and np.dot(total[0, :3], n) < 0  # apart
+    np.testing.assert_allclose(total[0, :3], -total[1, :3], rtol=1e-9)  # a pair force

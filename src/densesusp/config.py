@@ -138,6 +138,7 @@ class RunSettings:
     adapt_fraction: float = 0.2  # largest drift per step, as a fraction of the gap (and of d)
     adapt_gap_floor: float = 0.05  # gaps below this count as this in the Δt criterion (d); 0: h_in
     implicit_exact_kT: bool = False  # add R w to the noise: exact kT at any Δt (see docs/implicit.md)
+    implicit_drift: bool = False  # add the kT∇·R⁻¹ drift (random finite difference): exact configurations
 
     def validate(self) -> None:
         _check("run.engine", self.engine, self.engine in ENGINES, f"one of {ENGINES}")
@@ -274,7 +275,8 @@ class RunConfig:
                 f"run.integrator = 'implicit' is not allowed with model.friction = true at shear.rate = "
                 f"{self.shear.rate:g} (< {IMPLICIT_FRICTION_MIN_RATE:g}): without a mobility-gradient drift the "
                 "implicit step lets Brownian pairs accumulate at contact (3-4x Verlet's contacts at rates 0.1 and 1, "
-                "docs/implicit.md); use run.integrator = 'verlet' with run.timestep <= 2e-5")
+                "docs/implicit.md; run.implicit_drift halves it, no more); use run.integrator = 'verlet' with "
+                "run.timestep <= 2e-5")
         if self.model.friction and self.shear.rate == 0 and self.model.contact_stiffness == 0:
             raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "
                               "the paper's k = 1e4 * rate vanishes; give the stiffness explicitly")

@@ -58,9 +58,17 @@ Brownian dynamics with the mobility taken at the start of the step (Itô), which
 the Boltzmann distribution; without it the gap density of such pairs is weighted by ≈ a_sq(h), i.e. pairs
 accumulate at small gaps. With the Yukawa barrier this shows as a repulsion pressure 4–7 % high (25 % at η0 = 10);
 with frictional contacts (no barrier) at low rate it is gross: at γ̇ = 0.1, 3–4× the contacts of velocity Verlet
-(docs/implicit.md). Hence ``RunConfig`` refuses the implicit step with friction below γ̇ = 10 (validated there),
-and the viscosity — which agrees with Verlet frictionless at γ̇ = 1 and 10 — is the validated output; a drift
-correction (Fixman's midpoint or random finite differences) would remove the bias at the cost of a second solve.
+(docs/implicit.md). ``implicit_drift = true`` adds the missing drift as a force, by a random finite difference
+(Delong et al. 2014) suited to this scheme:
+
+    F_d = −kT E_W[(∂_W R) A⁻¹ W] ≈ −(kT/δ) [R_pair(x + δW/2) − R_pair(x − δW/2)] A⁻¹ W,   A = M/Δt + R,
+
+W a unit-variance random translation per particle (its own RNG stream), δ = 1e-5 d, the same compact pairs at the
+displaced positions: one more CG solve and two resistance tables per step. Then A⁻¹F_d is kT ∇·R⁻¹ for the
+overdamped modes (A ≈ R) and O(Δt³) for the inertial ones (A ≈ M/Δt), where no drift is needed. Its pair virial is
+booked under the Brownian law. Validated frictionless at γ̇ = 1 (repulsion pressure and total stress back to
+Verlet's); with friction below γ̇ = 10 it halves the contact excess but does not remove it, so ``RunConfig`` still
+refuses that combination.
 
 Adaptive step (``[run] adaptive = true``). After each solve, with Δu_n the normal relative velocity of a
 lubricated pair (Lees–Edwards jump included) and v' = v − u∞ the peculiar velocity,
@@ -104,6 +112,8 @@ N_CHUNKS = pairmod.N_CHUNKS
 GROW = 1.1
 SGS_CHUNKS = 1
 STREAM_EXACT_KT = np.uint64(0x2468ACE1)
+STREAM_DRIFT = np.uint64(0x13579BDF)
+RFD_DELTA = 1e-5  # d: the random-finite-difference step of the drift term
 
 
 # ---------------------------------------------------------------------------- pair data
@@ -528,6 +538,66 @@ def thermal_velocities(seed, step, n, sd_t, sd_r, out):
             out[i, 3 + d] = sd_r * unit_uniform(key, 3 + d)
 
 
+@njit(parallel=True, cache=True)
+def rfd_directions(seed, step, n, out):
+    """W: unit-variance random translations (rotations 0) of a stream of its own, for the drift term."""
+    for i in prange(n):
+        key = counter_key(seed, step, STREAM_DRIFT, i)
+        for d in range(3):
+            out[i, d] = unit_uniform(key, d)
+            out[i, 3 + d] = 0.0
+
+
+@njit(parallel=True, cache=True)
+def displaced_pairs(pos, w, scale, cstart, cj, lx, ly, lz, shift, a, eta0, xi_in, dn, dres):
+    """Unit vectors and resistances of the compact lubricated pairs at the positions x + scale·W (the same pairs:
+    a pair the displacement carries across the hard cutoff keeps its resistances continuous)."""
+    n = pos.shape[0]
+    for i in prange(n):
+        for q in range(cstart[i], cstart[i + 1]):
+            j = cj[q]
+            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
+                                          pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
+            dx += scale * (w[j, 0] - w[i, 0])
+            dy += scale * (w[j, 1] - w[i, 1])
+            dz += scale * (w[j, 2] - w[i, 2])
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            dn[q, 0] = dx / r
+            dn[q, 1] = dy / r
+            dn[q, 2] = dz / r
+            a_sq, a_sh, a_pu = resistances(max((r - 2.0 * a) / a, xi_in), eta0, a)
+            dres[q, 0] = a_sq
+            dres[q, 1] = a_sh
+            dres[q, 2] = a_pu
+
+
+@njit(cache=True)
+def drift_virial(pos, v, cstart, cj, lx, ly, lz, shift, a, scale, dn_p, dres_p, dn_m, dres_m, want_particle, out,
+                 out_particle):
+    """Σ_pairs d ⊗ F_i of the drift force (d = r_j − r_i, F_i = scale [L_i(+) − L_i(−)], L the lubrication force on
+    i at velocities v with the displaced pair data), into ``out`` (9) and, if asked, half to each particle."""
+    n = pos.shape[0]
+    for i in range(n):
+        for q in range(cstart[i], cstart[i + 1]):
+            j = cj[q]
+            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
+                                          pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
+            fp = _pair_action(dn_p[q, 0], dn_p[q, 1], dn_p[q, 2], dres_p[q, 0], dres_p[q, 1], dres_p[q, 2], a, v, i, j)
+            fm = _pair_action(dn_m[q, 0], dn_m[q, 1], dn_m[q, 2], dres_m[q, 0], dres_m[q, 1], dres_m[q, 2], a, v, i, j)
+            f0 = scale * (fp[0] - fm[0])
+            f1 = scale * (fp[1] - fm[1])
+            f2 = scale * (fp[2] - fm[2])
+            d = (dx, dy, dz)
+            f = (f0, f1, f2)
+            for al in range(3):
+                for be in range(3):
+                    w = d[al] * f[be]
+                    out[3 * al + be] += w
+                    if want_particle:
+                        out_particle[i, 3 * al + be] += 0.5 * w
+                        out_particle[j, 3 * al + be] += 0.5 * w
+
+
 # ---------------------------------------------------------------------------- the integrator
 class ImplicitIntegrator:
     """Implicit pair-drag step with adaptive Δt, attached to a :class:`NativeEngine` (see module docstring)."""
@@ -544,6 +614,7 @@ class ImplicitIntegrator:
         self.fraction = run.adapt_fraction
         self.gap_floor = run.adapt_gap_floor
         self.exact_kT = run.implicit_exact_kT
+        self.drift = run.implicit_drift
         self.dt = engine.dt
         self.cg_iterations = 0
         self.cg_residual = 0.0
@@ -569,6 +640,9 @@ class ImplicitIntegrator:
             self.du = np.zeros((n, 6))
             self.rhs = np.zeros((n, 6))
             self.w = np.zeros((n, 6))
+            self.v_rfd = np.zeros((n, 6))
+            self.y_rfd = np.zeros((n, 6))
+            self.f_drift = np.zeros((n, 6))
             self._vecs = [np.zeros((n, 6)) for _ in range(6)]
             self.zero3 = np.zeros((n, 3))
             self.zero3b = np.zeros((n, 3))
@@ -586,6 +660,8 @@ class ImplicitIntegrator:
             self.ch = np.zeros(m)
             self.ck = np.zeros(m)
             self.cres = np.zeros((m, 3))
+            self.dn = np.zeros((2, m, 3))
+            self.dres = np.zeros((2, m, 3))
             self._npairs = m
 
     def coefficients(self, dt: float | None = None, inertia: bool = True) -> tuple[float, float]:
@@ -676,6 +752,9 @@ class ImplicitIntegrator:
             thermal_velocities(state.seed, state.step, state.n, math.sqrt(eng.kT / MASS),
                                math.sqrt(eng.kT / INERTIA), self.w)
             rhs += self.apply(self.w, inertia=False)
+        drift = self.drift and eng.kT > 0 and eng.settings.brownian and eng.settings.lubrication
+        if drift:
+            rhs += self.drift_force(state)
         du[:] = 0.0
         it, res = self.solve(rhs, du)
         self.cg_iterations, self.cg_residual = it, res
@@ -687,11 +766,55 @@ class ImplicitIntegrator:
             eng.compute_forces(state, state.step, True, want_particle, update_history=False)
             if exact:
                 self._exact_kT_virial(state, want_particle)
+            if drift:
+                self._add_drift_virial(state, want_particle)
         if self.adaptive:
             self.u[:, :3] = state.velocities
             self.u[:, 3:] = state.omegas
             self.dt = self.next_dt(state)
         eng.steps_done += 1
+
+    def drift_force(self, state, directions: np.ndarray | None = None) -> np.ndarray:
+        """F_d = −kT E_W[(∂_W R) A⁻¹ W] by a random finite difference (see the module docstring):
+        −(kT/δ) [R_pair(x + δW/2) − R_pair(x − δW/2)] A⁻¹W with one W per step (translations only); needs
+        :meth:`prepare`. ``directions`` replaces the random W."""
+        eng = self.engine
+        from .engine import RADIUS
+
+        box = state.box
+        p = eng.params
+        if directions is None:
+            rfd_directions(state.seed, state.step, state.n, self.w)
+        else:  # given W (tests: the unit vectors one by one give the exact divergence term)
+            self.w[:] = directions
+        self.v_rfd[:] = 0.0
+        self.solve(self.w, self.v_rfd)
+        out = self.f_drift
+        eta0 = eng.config.model.solvent_viscosity
+        for k, sign in enumerate((1.0, -1.0)):
+            displaced_pairs(state.positions, self.w, 0.5 * sign * RFD_DELTA, self.cstart, self.cj, box.lx, box.ly,
+                            box.lz, box.shift, RADIUS, eta0, p[pairmod.P_XI_IN], self.dn[k], self.dres[k])
+            matvec(self.v_rfd, self.y_rfd, self.buf, self.cstart, self.cj, self.dn[k], self.dres[k], RADIUS, 0.0, 0.0)
+            if sign > 0:
+                out[:] = self.y_rfd
+            else:
+                out -= self.y_rfd
+        out *= -eng.kT / RFD_DELTA
+        return out
+
+    def _add_drift_virial(self, state, want_particle):
+        """Book the drift force's pair virial under the Brownian law (it is the Brownian forces' mean part)."""
+        eng = self.engine
+        from .engine import RADIUS
+
+        box = state.box
+        vir = np.zeros(9)
+        part = np.zeros((state.n, 9)) if want_particle else np.zeros((1, 9))
+        drift_virial(state.positions, self.v_rfd, self.cstart, self.cj, box.lx, box.ly, box.lz, box.shift, RADIUS,
+                     eng.kT / RFD_DELTA, self.dn[0], self.dres[0], self.dn[1], self.dres[1], want_particle, vir, part)
+        eng.last_virial[pairmod.F_BROWN] += vir.reshape(3, 3)
+        if want_particle:
+            eng.last_particle_virial[:, pairmod.F_BROWN] += part.reshape(state.n, 3, 3)
 
     def _exact_kT_virial(self, state, want_particle):
         """Move the virial of the pair part of R w from the lubrication into the Brownian law (see docstring).
