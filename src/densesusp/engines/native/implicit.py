@@ -66,7 +66,7 @@ with frictional contacts (no barrier) at low rate it is gross: at γ̇ = 0.1, 3�
 W a unit-variance random translation per particle (its own RNG stream), δ = 1e-5 d, the same compact pairs at the
 displaced positions: one more CG solve and two resistance tables per step. Then A⁻¹F_d is kT ∇·R⁻¹ for the
 overdamped modes (A ≈ R) and O(Δt³) for the inertial ones (A ≈ M/Δt), where no drift is needed. Its pair virial is
-booked under the Brownian law. Validated frictionless at γ̇ = 1 (repulsion pressure and total stress back to
+booked under lubrication (it has a nonzero mean; the Brownian law stays zero-mean). Validated frictionless at γ̇ = 1 (repulsion pressure and total stress back to
 Verlet's); with friction below γ̇ = 10 it halves the contact excess but does not remove it, so ``RunConfig`` still
 refuses that combination.
 
@@ -803,7 +803,9 @@ class ImplicitIntegrator:
         return out
 
     def _add_drift_virial(self, state, want_particle):
-        """Book the drift force's pair virial under the Brownian law (it is the Brownian forces' mean part)."""
+        """Book the drift force's pair virial under lubrication: it is the mean force of the Brownian motion against
+        the configuration dependence of the lubrication resistance, and it is not zero-mean, so keeping it out of
+        the Brownian law leaves that law zero-mean (``viscosity_nonbrownian`` stays unbiased)."""
         eng = self.engine
         from .engine import RADIUS
 
@@ -812,9 +814,9 @@ class ImplicitIntegrator:
         part = np.zeros((state.n, 9)) if want_particle else np.zeros((1, 9))
         drift_virial(state.positions, self.v_rfd, self.cstart, self.cj, box.lx, box.ly, box.lz, box.shift, RADIUS,
                      eng.kT / RFD_DELTA, self.dn[0], self.dres[0], self.dn[1], self.dres[1], want_particle, vir, part)
-        eng.last_virial[pairmod.F_BROWN] += vir.reshape(3, 3)
+        eng.last_virial[pairmod.F_LUB] += vir.reshape(3, 3)
         if want_particle:
-            eng.last_particle_virial[:, pairmod.F_BROWN] += part.reshape(state.n, 3, 3)
+            eng.last_particle_virial[:, pairmod.F_LUB] += part.reshape(state.n, 3, 3)
 
     def _exact_kT_virial(self, state, want_particle):
         """Move the virial of the pair part of R w from the lubrication into the Brownian law (see docstring).
