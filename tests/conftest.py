@@ -102,3 +102,29 @@ def run_until_killed(monkeypatch, config, out, start, kill_step: int) -> None:
     with pytest.raises(Killed):
         simulation.run(config, out, start, progress=False, prepare_log=lambda m: None)
     monkeypatch.setattr(simulation.RunObserver, "on_sample", original)
+
+
+def lagged_native_run(cfg, st: State, settings, n_steps: int):
+    """The native kernels stepped as LAMMPS steps: forces of step n+1 with the Lees–Edwards tilt of step n (the box
+    is updated after the force call); contact springs advanced at every force call but the first
+    (NativeEngine.start). kT = 0. Returns (final state, engine)."""
+    from densesusp.engines.native import NativeEngine
+    from densesusp.engines.native.engine import INERTIA, MASS
+    from densesusp.engines.native.integrate import kick, kick_drift
+
+    st = st.copy()
+    eng = NativeEngine(cfg, settings=settings, kT=0.0)
+    eng.start(st)
+    rate, dt = eng.rate, eng.dt
+    for _ in range(n_steps):
+        box = st.box
+        kick_drift(st.positions, st.velocities, st.omegas, eng.force, eng.torque, eng.disp, dt, 1 / MASS,
+                   1 / INERTIA, box.lx, box.ly, box.lz, box.shift, rate)
+        st.step += 1
+        st.time += dt
+        eng.rebuild(st)
+        eng.compute_forces(st, st.step)  # old tilt
+        kick(st.velocities, st.omegas, eng.force, eng.torque, dt, 1 / MASS, 1 / INERTIA)
+        box.strain += rate * dt
+    st.box.wrap(st.positions, st.velocities, rate)
+    return st, eng

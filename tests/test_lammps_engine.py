@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import Collector, rel, sheared_lattice_state
+from conftest import Collector, lagged_native_run, rel, sheared_lattice_state
 
 from densesusp.config import RunConfig
 from densesusp.state import State
@@ -114,27 +114,6 @@ def test_squeeze_only_flaglog0_matches_reference():
 
 
 # --------------------------------------------------------------------------------------------- trajectories
-def lagged_native_run(cfg, st: State, settings, n_steps: int) -> State:
-    """The native kernels stepped as LAMMPS steps: forces of step n+1 with the Lees–Edwards tilt of step n."""
-    from densesusp.engines.native.engine import INERTIA, MASS
-    from densesusp.engines.native.integrate import kick, kick_drift
-
-    st = st.copy()
-    eng = NativeEngine(cfg, settings=settings, kT=0.0)
-    eng.start(st)
-    rate, dt = eng.rate, eng.dt
-    for _ in range(n_steps):
-        box = st.box
-        kick_drift(st.positions, st.velocities, st.omegas, eng.force, eng.torque, eng.disp, dt, 1 / MASS,
-                   1 / INERTIA, box.lx, box.ly, box.lz, box.shift, rate)
-        st.step += 1
-        st.time += dt
-        eng.rebuild(st)
-        eng.compute_forces(st, st.step)  # old tilt: the box is updated after the force call
-        kick(st.velocities, st.omegas, eng.force, eng.torque, dt, 1 / MASS, 1 / INERTIA)
-        box.strain += rate * dt
-    st.box.wrap(st.positions, st.velocities, rate)
-    return st
 
 
 def test_trajectory_matches_lagged_native_to_roundoff(tmp_path):
@@ -143,7 +122,7 @@ def test_trajectory_matches_lagged_native_to_roundoff(tmp_path):
     cfg = config()
     st0 = sheared_state()
     settings = LAWS["all"]
-    ref = lagged_native_run(cfg, st0, settings, 60)
+    ref, _ = lagged_native_run(cfg, st0, settings, 60)
     st = st0.copy()
     obs = Collector(20, 30, 1000)
     LammpsEngine(cfg, settings=settings, kT=0.0, workdir=tmp_path).run(st, 60, obs)

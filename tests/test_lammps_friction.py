@@ -18,7 +18,7 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import Collector, rel, sheared_lattice_state
+from conftest import Collector, lagged_native_run, rel, sheared_lattice_state
 
 from densesusp.config import RunConfig
 from densesusp.state import State
@@ -87,30 +87,6 @@ def test_first_force_call_agrees_to_roundoff(name, settings):
         assert rel(got["torque"], native.torque) < 1e-12
     else:  # springs zero at the first call: no contact torque
         assert np.abs(got["torque"]).max() == 0.0 and np.abs(native.torque).max() == 0.0
-
-
-def lagged_native_run(cfg, st: State, settings, n_steps: int):
-    """The native engine stepped as LAMMPS steps (forces of step n+1 with the tilt of step n), springs updated at
-    every force call but the first (NativeEngine.start); returns the state and the engine."""
-    from densesusp.engines.native.engine import INERTIA, MASS
-    from densesusp.engines.native.integrate import kick, kick_drift
-
-    st = st.copy()
-    eng = NativeEngine(cfg, settings=settings, kT=0.0)
-    eng.start(st)
-    rate, dt = eng.rate, eng.dt
-    for _ in range(n_steps):
-        box = st.box
-        kick_drift(st.positions, st.velocities, st.omegas, eng.force, eng.torque, eng.disp, dt, 1 / MASS,
-                   1 / INERTIA, box.lx, box.ly, box.lz, box.shift, rate)
-        st.step += 1
-        st.time += dt
-        eng.rebuild(st)
-        eng.compute_forces(st, st.step)  # old tilt; the contact springs are advanced here
-        kick(st.velocities, st.omegas, eng.force, eng.torque, dt, 1 / MASS, 1 / INERTIA)
-        box.strain += rate * dt
-    st.box.wrap(st.positions, st.velocities, rate)
-    return st, eng
 
 
 TRAJ = {}
