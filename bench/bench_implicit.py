@@ -24,17 +24,12 @@ import numpy as np
 
 
 def sheared_state(n, rate, preshear, threads, seed=1):
+    from bench_native import dense_state  # the jittered fcc at φ = 0.54 with affine velocities
+
     from densesusp.config import RunConfig
     from densesusp.engines.native import NativeEngine
-    from densesusp.state import fcc_lattice_state
 
-    st = fcc_lattice_state(n, 0.54, seed)
-    rng = np.random.default_rng(seed)
-    st.positions += rng.normal(scale=0.02, size=st.positions.shape)
-    st.box.wrap(st.positions)
-    st.velocities = rng.normal(size=(n, 3))
-    st.velocities[:, 0] += rate * st.positions[:, 2]
-    st.omegas[:, 1] = 0.5 * rate
+    st = dense_state(n, rate, seed)
     cfg = RunConfig().replace(system__n_particles=n, shear__rate=rate, run__timestep=2e-5)
     eng = NativeEngine(cfg, threads=threads)
     eng.start(st)
@@ -82,26 +77,12 @@ def run_window(state, integrator, strain, threads, rate=10.0, sample_every=10, f
             "force_time": eng.force_time, "dt_last": eng._implicit.dt if eng._implicit is not None else eng.dt}
 
 
-class _Collector:
-    def __init__(self, sample_every):
-        self.sample_every, self.trajectory_every, self.checkpoint_every = sample_every, 10**9, 10**9
-        self.rows = []
-
-    def on_sample(self, state, row):
-        self.rows.append(row)
-
-    def on_frame(self, *a, **k):
-        pass
-
-    def on_checkpoint(self, *a, **k):
-        pass
-
-
 def lammps_window(state, strain, rate, friction, verlet_dt, sample_every=10):
     """LAMMPS (1 rank) over the same strain window; strain per second from its own loop time."""
-    import re
     import tempfile
     from pathlib import Path
+
+    from compare_engines import Collector, loop_time
 
     from densesusp.config import RunConfig
     from densesusp.engines.lammps import LammpsEngine
@@ -110,13 +91,12 @@ def lammps_window(state, strain, rate, friction, verlet_dt, sample_every=10):
                               model__friction=friction, run__progress=False)
     steps = int(round(strain / (rate * verlet_dt)))
     st = state.copy()
-    obs = _Collector(sample_every)
+    obs = Collector(sample_every, 10**9, 10**9)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         LammpsEngine(cfg, ranks=1, workdir=tmp).run(st, steps, obs)
         wall = time.perf_counter() - t0
-        text = (Path(tmp) / "log.lammps").read_text()
-        loop = sum(float(m) for m in re.findall(r"Loop time of ([0-9.eE+-]+) on", text)) or wall
+        loop = loop_time(Path(tmp) / "log.lammps") or wall
     eta = [r["viscosity"] for r in obs.rows]
     return {"integrator": f"LAMMPS 1 rank, Δt {verlet_dt:g} (loop time)", "steps": steps, "wall": loop,
             "strain_per_s": strain / loop, "dt": verlet_dt, "cg": float("nan"), "eta": float(np.mean(eta)),
