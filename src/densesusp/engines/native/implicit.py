@@ -549,18 +549,18 @@ def rfd_directions(seed, step, n, out):
 
 
 @njit(parallel=True, cache=True)
-def displaced_pairs(pos, w, scale, cstart, cj, lx, ly, lz, shift, a, eta0, xi_in, dn, dres):
-    """Unit vectors and resistances of the compact lubricated pairs at the positions x + scale·W (the same pairs:
-    a pair the displacement carries across the hard cutoff keeps its resistances continuous)."""
-    n = pos.shape[0]
+def displaced_pairs(w, scale, cstart, cj, cn, ch, a, eta0, xi_in, dn, dres):
+    """Unit vectors and resistances of the compact lubricated pairs at the positions x + scale·W, from their
+    separations at x, d = (h + 2a) n of the compact table (the same pairs: a pair the displacement carries across
+    the hard cutoff keeps its resistances continuous)."""
+    n = cstart.shape[0] - 1
     for i in prange(n):
         for q in range(cstart[i], cstart[i + 1]):
             j = cj[q]
-            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
-                                          pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
-            dx += scale * (w[j, 0] - w[i, 0])
-            dy += scale * (w[j, 1] - w[i, 1])
-            dz += scale * (w[j, 2] - w[i, 2])
+            r0 = ch[q] + 2.0 * a
+            dx = r0 * cn[q, 0] + scale * (w[j, 0] - w[i, 0])
+            dy = r0 * cn[q, 1] + scale * (w[j, 1] - w[i, 1])
+            dz = r0 * cn[q, 2] + scale * (w[j, 2] - w[i, 2])
             r = math.sqrt(dx * dx + dy * dy + dz * dz)
             dn[q, 0] = dx / r
             dn[q, 1] = dy / r
@@ -572,16 +572,15 @@ def displaced_pairs(pos, w, scale, cstart, cj, lx, ly, lz, shift, a, eta0, xi_in
 
 
 @njit(cache=True)
-def drift_virial(pos, v, cstart, cj, lx, ly, lz, shift, a, scale, dn_p, dres_p, dn_m, dres_m, want_particle, out,
-                 out_particle):
+def drift_virial(v, cstart, cj, cn, ch, a, scale, dn_p, dres_p, dn_m, dres_m, want_particle, out, out_particle):
     """Σ_pairs d ⊗ F_i of the drift force (d = r_j − r_i, F_i = scale [L_i(+) − L_i(−)], L the lubrication force on
     i at velocities v with the displaced pair data), into ``out`` (9) and, if asked, half to each particle."""
-    n = pos.shape[0]
+    n = cstart.shape[0] - 1
     for i in range(n):
         for q in range(cstart[i], cstart[i + 1]):
             j = cj[q]
-            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
-                                          pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
+            r0 = ch[q] + 2.0 * a
+            dx, dy, dz = r0 * cn[q, 0], r0 * cn[q, 1], r0 * cn[q, 2]
             fp = _pair_action(dn_p[q, 0], dn_p[q, 1], dn_p[q, 2], dres_p[q, 0], dres_p[q, 1], dres_p[q, 2], a, v, i, j)
             fm = _pair_action(dn_m[q, 0], dn_m[q, 1], dn_m[q, 2], dres_m[q, 0], dres_m[q, 1], dres_m[q, 2], a, v, i, j)
             f0 = scale * (fp[0] - fm[0])
@@ -781,7 +780,6 @@ class ImplicitIntegrator:
         eng = self.engine
         from .engine import RADIUS
 
-        box = state.box
         p = eng.params
         if directions is None:
             rfd_directions(state.seed, state.step, state.n, self.w)
@@ -792,8 +790,8 @@ class ImplicitIntegrator:
         out = self.f_drift
         eta0 = eng.config.model.solvent_viscosity
         for k, sign in enumerate((1.0, -1.0)):
-            displaced_pairs(state.positions, self.w, 0.5 * sign * RFD_DELTA, self.cstart, self.cj, box.lx, box.ly,
-                            box.lz, box.shift, RADIUS, eta0, p[pairmod.P_XI_IN], self.dn[k], self.dres[k])
+            displaced_pairs(self.w, 0.5 * sign * RFD_DELTA, self.cstart, self.cj, self.cn, self.ch, RADIUS, eta0,
+                            p[pairmod.P_XI_IN], self.dn[k], self.dres[k])
             matvec(self.v_rfd, self.y_rfd, self.buf, self.cstart, self.cj, self.dn[k], self.dres[k], RADIUS, 0.0, 0.0)
             if sign > 0:
                 out[:] = self.y_rfd
@@ -809,11 +807,10 @@ class ImplicitIntegrator:
         eng = self.engine
         from .engine import RADIUS
 
-        box = state.box
         vir = np.zeros(9)
         part = np.zeros((state.n, 9)) if want_particle else np.zeros((1, 9))
-        drift_virial(state.positions, self.v_rfd, self.cstart, self.cj, box.lx, box.ly, box.lz, box.shift, RADIUS,
-                     eng.kT / RFD_DELTA, self.dn[0], self.dres[0], self.dn[1], self.dres[1], want_particle, vir, part)
+        drift_virial(self.v_rfd, self.cstart, self.cj, self.cn, self.ch, RADIUS, eng.kT / RFD_DELTA, self.dn[0],
+                     self.dres[0], self.dn[1], self.dres[1], want_particle, vir, part)
         eng.last_virial[pairmod.F_LUB] += vir.reshape(3, 3)
         if want_particle:
             eng.last_particle_virial[:, pairmod.F_LUB] += part.reshape(state.n, 3, 3)
