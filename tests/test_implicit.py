@@ -271,9 +271,15 @@ def test_config_validation():
         base_config(run__integrator="euler")
     with pytest.raises(ConfigError, match="run.timestep"):
         base_config(run__integrator="implicit", run__timestep=5e-3, run__dt_max=1e-3)
-    # friction: validated at γ̇ = 10 only (Brownian pairs pile up at contact at low rates)
-    with pytest.raises(ConfigError, match="model.friction = true at shear.rate = 1"):
-        base_config(run__integrator="implicit", model__friction=True, shear__rate=1.0)
+    # friction below γ̇ = 10: only with the drift term and a small step (Brownian pairs pile up at contact)
+    fric = dict(run__integrator="implicit", model__friction=True, shear__rate=1.0)
+    with pytest.raises(ConfigError, match="model.friction = true at shear.rate = 1 .*implicit_drift = true"):
+        base_config(**fric)
+    with pytest.raises(ConfigError, match="run.dt_max = 0.001"):
+        base_config(**fric, run__implicit_drift=True)
+    with pytest.raises(ConfigError, match="run.timestep = 0.0005"):
+        base_config(**fric, run__implicit_drift=True, run__adaptive=False, run__timestep=5e-4)
+    base_config(**fric, run__implicit_drift=True, run__dt_max=2.5e-4, run__timestep=1e-4)
     base_config(run__integrator="implicit", model__friction=True, shear__rate=10.0)
     with pytest.raises(ConfigError, match="run.cg_tolerance"):
         base_config(run__integrator="implicit", run__cg_tolerance=0.0)

@@ -172,7 +172,9 @@ class RunSettings:
 
 
 PAPER_RATES = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0]
-IMPLICIT_FRICTION_MIN_RATE = 10.0  # the implicit step with friction is validated at γ̇ = 10, wrong at 0.1 and 1
+IMPLICIT_FRICTION_MIN_RATE = 10.0  # the plain implicit step with friction is validated at γ̇ = 10, wrong at 0.1 and 1
+# below it, implicit + friction needs the drift term and a step this small (contacts and η as Verlet's at γ̇ = 0.1, 1)
+IMPLICIT_FRICTION_DRIFT_DT_MAX = 2.5e-4
 
 
 @dataclass
@@ -270,13 +272,17 @@ class RunConfig:
                f"interaction range plus skin ({minimum:.3g} d): use more particles")
         if self.shear.rate == 0 and self.run.steps == 0:
             raise ConfigError("run.steps = 0 is not allowed when shear.rate = 0: an equilibrium run needs run.steps")
-        if self.model.friction and self.run.integrator == "implicit" and self.shear.rate < IMPLICIT_FRICTION_MIN_RATE:
-            raise ConfigError(
-                f"run.integrator = 'implicit' is not allowed with model.friction = true at shear.rate = "
-                f"{self.shear.rate:g} (< {IMPLICIT_FRICTION_MIN_RATE:g}): without a mobility-gradient drift the "
-                "implicit step lets Brownian pairs accumulate at contact (3-4x Verlet's contacts at rates 0.1 and 1, "
-                "docs/implicit.md; run.implicit_drift halves it, no more); use run.integrator = 'verlet' with "
-                "run.timestep <= 2e-5")
+        r = self.run
+        if self.model.friction and r.integrator == "implicit" and self.shear.rate < IMPLICIT_FRICTION_MIN_RATE:
+            largest = r.dt_max if r.adaptive else r.timestep
+            if not (r.implicit_drift and largest <= IMPLICIT_FRICTION_DRIFT_DT_MAX):
+                raise ConfigError(
+                    f"run.integrator = 'implicit' with model.friction = true at shear.rate = {self.shear.rate:g} "
+                    f"(< {IMPLICIT_FRICTION_MIN_RATE:g}) needs run.implicit_drift = true (now "
+                    f"{str(r.implicit_drift).lower()}) and a step <= {IMPLICIT_FRICTION_DRIFT_DT_MAX:g} "
+                    f"(run.{'dt_max' if r.adaptive else 'timestep'} = {largest:g}): with larger steps, or without "
+                    "the drift, Brownian pairs accumulate at contact (1.6-4x Verlet's contacts, docs/implicit.md); "
+                    "or use run.integrator = 'verlet' with run.timestep <= 2e-5")
         if self.model.friction and self.shear.rate == 0 and self.model.contact_stiffness == 0:
             raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "
                               "the paper's k = 1e4 * rate vanishes; give the stiffness explicitly")
