@@ -413,3 +413,27 @@ def test_drift_term_is_minus_kT_times_the_divergence_contraction():
     np.testing.assert_allclose(total.ravel(), exact, rtol=1e-4, atol=1e-9 * np.abs(exact).max())
     assert np.dot(total[1, :3], n) > 0 and np.dot(total[0, :3], n) < 0  # apart
     np.testing.assert_allclose(total[0, :3], -total[1, :3], rtol=1e-9)  # a pair force
+
+
+def test_drift_solve_at_its_looser_tolerance_gives_nearly_the_converged_drift():
+    """The drift's A⁻¹W is solved 100× looser than the step (at most 1e-2): on a dense state the drift force for one
+    W stays within 2 % of the converged one, its projection on it within 1 % (at 1e-1 both fail), at fewer CG
+    iterations. The lattice is jittered so that pairs come as close as 0.017 d (on the perfect one CG converges
+    at once)."""
+    st = dense_state(500, 0.54, seed=5, rate=0.0)
+    st.positions += np.random.default_rng(1).normal(0.0, 0.015, st.positions.shape)
+    forces = {}
+    for tol in (1e-4, 1e-12):  # drift solves to 1e-2 and 1e-10
+        eng = implicit_engine(500, kT=1.0, brownian=True, threads=1, run__cg_tolerance=tol, run__implicit_drift=True)
+        s = st.copy()
+        eng.start(s)
+        imp = eng._implicit
+        imp.prepare(s)
+        w = np.zeros((s.n, 6))
+        w[:, :3] = np.random.default_rng(3).normal(size=(s.n, 3))
+        forces[tol] = imp.drift_force(s, w).copy()
+        forces[tol, "its"] = imp.solve(w, np.zeros_like(w), tolerance=min(100 * tol, 1e-2))[0]
+    loose, tight = forces[1e-4], forces[1e-12]
+    assert np.linalg.norm(loose - tight) < 0.02 * np.linalg.norm(tight)
+    assert abs(np.sum(loose * tight) / np.sum(tight * tight) - 1.0) < 0.01
+    assert forces[1e-4, "its"] < forces[1e-12, "its"] / 2
