@@ -437,3 +437,42 @@ def test_drift_solve_at_its_looser_tolerance_gives_nearly_the_converged_drift():
     assert np.linalg.norm(loose - tight) < 0.02 * np.linalg.norm(tight)
     assert abs(np.sum(loose * tight) / np.sum(tight * tight) - 1.0) < 0.01
     assert forces[1e-4, "its"] < forces[1e-12, "its"] / 2
+
+
+@pytest.mark.slow
+def test_low_rate_friction_contacts_match_verlet_only_with_the_drift(monkeypatch):
+    """γ̇ = 0.1 with friction switched on at a prepared (amorphous) φ = 0.54, N = 2048 state: over strain
+    0.025–0.05 the implicit step with the drift at Δt = 2.5e-4 forms nearly Verlet's number of contacts, the plain
+    implicit step at the same Δt about 3× as many (so RunConfig refuses it). Measured (two noise seeds each):
+    Verlet 316, 335; drift 371, 359 (+12 %: the O(Δt) error of this collapse of the pairs the Yukawa barrier held;
+    at Δt = 1.25e-4 it is 307); plain 1078. The bound, 25 %, is that error plus the run-to-run noise (≈ 4 %)."""
+    import densesusp.config as config_module
+    from densesusp.protocol import prepare
+
+    cfg = base_config(system__n_particles=2048, system__volume_fraction=0.54)
+    st0, report = prepare(cfg, None, log=lambda m: None, progress=False)
+    assert report["amorphous"]
+    st0.velocities[:, 0] += 0.1 * st0.positions[:, 2]
+    st0.omegas[:, 1] += 0.05
+    monkeypatch.setattr(config_module, "IMPLICIT_FRICTION_MIN_RATE", 0.0)  # the plain step, refused, as control
+    runs = {"verlet": dict(run__timestep=2e-5),
+            "drift": dict(run__integrator="implicit", run__implicit_drift=True, run__adaptive=False,
+                          run__timestep=2.5e-4),
+            "plain": dict(run__integrator="implicit", run__adaptive=False, run__timestep=2.5e-4)}
+    contacts = {}
+    for name, over in runs.items():
+        cfg = base_config(system__n_particles=2048, shear__rate=0.1, model__friction=True, run__steps=1, **over)
+        st = st0.copy()
+        eng = NativeEngine(cfg, threads=1)
+        eng.start(st)
+        counts, k = [], 0
+        while st.strain < 0.05:
+            eng.step(st)
+            if k % 10 == 0 and st.strain >= 0.025:
+                counts.append(eng.contact_observables()["contacts"])
+            k += 1
+        contacts[name] = float(np.mean(counts))
+    print("mean contacts, strain 0.025-0.05:", contacts)
+    assert contacts["verlet"] > 100  # the network has begun to form
+    assert abs(contacts["drift"] / contacts["verlet"] - 1.0) < 0.25, contacts
+    assert contacts["plain"] > 1.8 * contacts["verlet"], contacts
