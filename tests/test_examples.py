@@ -25,3 +25,24 @@ def test_low_rate_friction_example_is_the_accepted_implicit_combination():
     with pytest.raises(Exception, match="run.dt_max"):
         RunConfig.load(Path(__file__).resolve().parent.parent / "examples" / "friction_low_rate.toml",
                        overrides={"run.dt_max": 5e-4})
+
+
+def test_preparation_ignores_the_run_integrator_and_friction(monkeypatch):
+    """A run with the implicit integrator (or friction) and no --from prepares its start with the frictionless
+    model under velocity Verlet: the implicit step blew up in the kT = 300 melt (a bug of examples/implicit.toml)."""
+    from densesusp import protocol
+    from densesusp.engines.native import NativeEngine
+
+    seen = []
+    real_init = NativeEngine.__init__
+
+    def spy(self, config, *args, **kwargs):
+        seen.append((config.run.integrator, config.model.friction))
+        real_init(self, config, *args, **kwargs)
+
+    monkeypatch.setattr(NativeEngine, "__init__", spy)
+    cfg = RunConfig().replace(system__n_particles=256, run__integrator="implicit", model__friction=True,
+                              shear__rate=10.0, prepare__melt_time=0.02, prepare__quench_time=0.02,
+                              prepare__max_ordered_fraction=1.0)  # too short to melt: only the engines matter
+    protocol.prepare(cfg, None, log=lambda m: None, progress=False)
+    assert seen and all(s == ("verlet", False) for s in seen), seen

@@ -3,7 +3,8 @@
 1. N spheres on fcc sites of a cubic box at the target φ (no overlaps at φ ≤ 0.74 · 0.73).
 2. Melt at ``prepare.melt_kT`` without shear, with the isolated-sphere drag, its Brownian forces and the Yukawa
    repulsion only (lubrication changes the dynamics, not the equilibrium structure, and would need a 10× smaller
-   timestep): at high kT the soft repulsion lets the spheres pass and the lattice is lost.
+   timestep): at high kT the soft repulsion lets the spheres pass and the lattice is lost. Velocity Verlet at
+   ``prepare.timestep`` and the frictionless model, whatever ``run.integrator`` and ``model.friction`` say.
 3. Quench to the model's kT and relax.
 4. Amorphous check: the fraction of solid-like particles (ten Wolde–Frenkel criterion: at least 7 neighbours
    within 1.4 d whose normalised q6 vectors overlap by more than 0.7; fcc gives 1, a liquid ≈ 0) must stay below
@@ -54,6 +55,9 @@ def _stage(state: State, config: RunConfig, kT: float, duration: float, label: s
     steps = int(round(duration / dt))
     if steps == 0:
         return
+    # the preparation is the frictionless Yukawa model under velocity Verlet whatever the run will use: the
+    # implicit step is not made for the kT = 300 melt, and friction would replace the Yukawa barrier
+    config = config.replace(run__integrator="verlet", model__friction=False)
     engine = NativeEngine(config, settings=ForceSettings(lubrication=False, brownian=True, repulsion=True),
                           kT=kT, rate=0.0, timestep=dt)
     engine.start(state)
