@@ -469,26 +469,6 @@ def _precond_dot(inv_blocks, r, z):
 
 
 @njit(parallel=True, cache=True)
-def _axpy_precond(alpha, p, ap, x, r, inv_blocks, z):
-    """x += α p, r −= α A p, z = B⁻¹ r in one pass (block-Jacobi CG: one sweep over the vectors instead of two);
-    returns (‖r‖², r·z)."""
-    rr = 0.0
-    rz = 0.0
-    for i in prange(x.shape[0]):
-        for d in range(6):
-            x[i, d] += alpha * p[i, d]
-            r[i, d] -= alpha * ap[i, d]
-            rr += r[i, d] * r[i, d]
-        for q in range(6):
-            t = 0.0
-            for d in range(6):
-                t += inv_blocks[i, q, d] * r[i, d]
-            z[i, q] = t
-            rz += r[i, q] * t
-    return rr, rz
-
-
-@njit(parallel=True, cache=True)
 def _update_direction(beta, z, p):
     for i in prange(p.shape[0]):
         for d in range(6):
@@ -523,15 +503,10 @@ def pcg(rhs, x, r, z, p, ap, y, acc, buf, row_start, neighbors, pn, pres, a, dia
         it += 1
         matvec(p, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
         alpha = rz / _dot(p, ap)
-        if sgs:
-            rnorm = math.sqrt(_axpy_pair(alpha, p, ap, x, r))
-        else:
-            rr, rz_new = _axpy_precond(alpha, p, ap, x, r, inv_blocks, z)
-            rnorm = math.sqrt(rr)
+        rnorm = math.sqrt(_axpy_pair(alpha, p, ap, x, r))
         if rnorm <= tol * r0 or not math.isfinite(rnorm):
             break
-        if sgs:
-            rz_new = _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc)
+        rz_new = _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc)
         _update_direction(rz_new / rz, z, p)
         rz = rz_new
     return it, rnorm / r0
