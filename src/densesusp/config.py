@@ -281,7 +281,7 @@ class RunConfig:
                     f"(< {IMPLICIT_FRICTION_MIN_RATE:g}) needs run.implicit_drift = true (now "
                     f"{str(r.implicit_drift).lower()}) and a step <= {IMPLICIT_FRICTION_DRIFT_DT_MAX:g} "
                     f"(run.{'dt_max' if r.adaptive else 'timestep'} = {largest:g}): with larger steps, or without "
-                    "the drift, Brownian pairs accumulate at contact (1.6-4x Verlet's contacts, docs/implicit.md); "
+                    "the drift, Brownian pairs accumulate at contact (1.2-4x Verlet's contacts, docs/implicit.md); "
                     "or use run.integrator = 'verlet' with run.timestep <= 2e-5")
         if self.model.friction and self.shear.rate == 0 and self.model.contact_stiffness == 0:
             raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "

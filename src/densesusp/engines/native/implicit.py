@@ -70,8 +70,9 @@ overdamped modes (A ≈ R) and O(Δt³) for the inertial ones (A ≈ M/Δt), whe
 booked under lubrication (it has a nonzero mean; the Brownian law stays zero-mean). Validated frictionless at
 γ̇ = 1 (repulsion pressure and total stress back to Verlet's). With friction below γ̇ = 10 the contact excess that
 remains is an O(Δt) error of the near-contact Brownian dynamics (the relative diffusivity of a squeeze mode ∝ h,
-whose Euler–Maruyama discretisation overshoots into contact once sqrt(kTΔt/a_sq(h)) ≈ h): it is gone at
-Δt ≤ 2.5e-4, so ``RunConfig`` allows implicit + friction below γ̇ = 10 only with the drift and dt_max ≤ 2.5e-4.
+whose Euler–Maruyama discretisation overshoots into contact once sqrt(2kTΔt/a_sq(h)) ≈ h): +46 % contacts at
+Δt = 1e-3, +7 % at 2.5e-4, so ``RunConfig`` allows implicit + friction below γ̇ = 10 only with the drift and
+dt_max ≤ 2.5e-4.
 
 Adaptive step (``[run] adaptive = true``). After each solve, with Δu_n the normal relative velocity of a
 lubricated pair (Lees–Edwards jump included) and v' = v − u∞ the peculiar velocity,
