@@ -1,7 +1,7 @@
 """Implicit (Ball–Melrose, adaptive Δt) vs explicit (velocity Verlet) native integrator: strain per wall-second.
 
     python bench/bench_implicit.py [--from STATE.gsd] [--n 2048] [--strain 0.5] [--threads 1] [--fractions 0.2 0.3]
-    python bench/bench_implicit.py --from FRICTIONAL.gsd --rate 0.1 --friction --drift --dt-max 2.5e-4 --strain 0.01
+    python bench/bench_implicit.py --from FRICTIONAL.gsd --rate 0.1 --friction --midpoint --dt-max 1e-3 --strain 0.01
 
 Both integrators start from the same sheared state: ``--from`` a trajectory/checkpoint (e.g. the last frame of a
 γ̇ = 10 run at φ = 0.54: a steady sheared liquid), or else a jittered fcc at φ = 0.54 sheared explicitly to
@@ -12,7 +12,8 @@ wall-second, ratio to Verlet, mean Δt, mean CG iterations, mean viscosity over 
 ``--lammps`` adds LAMMPS (1 MPI rank, velocity Verlet at the same Δt, its own loop time) on the same state and window.
 ``--friction`` switches the frictional contact model on (start from a frictional state, e.g. the last frame of a
 friction run, which carries the contact history); Verlet then runs at Δt = 2e-5, its stability limit with friction.
-Below γ̇ = 10 the implicit step with friction needs ``--drift`` (``run.implicit_drift``) and ``--dt-max`` ≤ 2.5e-4.
+Below γ̇ = 10 the implicit step with friction needs ``--midpoint`` (``run.implicit_midpoint``) with ``--dt-max`` ≤ 1e-3,
+or ``--drift`` (``run.implicit_drift``) with ``--dt-max`` ≤ 2.5e-4.
 All timings in one process, interleaved, so the ratio is meaningful on a shared machine.
 """
 
@@ -118,6 +119,8 @@ def main(argv=None):
     ap.add_argument("--preconditioners", nargs="+", default=["block_jacobi"])
     ap.add_argument("--friction", action="store_true", help="frictional contacts (start from a frictional state)")
     ap.add_argument("--drift", action="store_true", help="run.implicit_drift = true (the kT∇·R⁻¹ drift term)")
+    ap.add_argument("--midpoint", action="store_true", help="run.implicit_midpoint = true (the drift by Fixman's "
+                    "midpoint)")
     ap.add_argument("--lammps", action="store_true", help="add LAMMPS (1 rank) on the same state and window")
     ap.add_argument("--verlet-dt", type=float, default=None,
                     help="Verlet's Δt (default: 2e-5 at γ̇ >= 2 or with friction, else min(1e-4, 2e-4/γ̇))")
@@ -146,11 +149,11 @@ def main(argv=None):
         for pc in args.preconditioners:
             for tol in args.cg_tolerances:
                 kw = dict(adapt_fraction=f, dt_max=args.dt_max, cg_tolerance=tol, cg_preconditioner=pc,
-                          implicit_drift=args.drift, **common)
+                          implicit_drift=args.drift, implicit_midpoint=args.midpoint, **common)
                 warm = run_window(st, "implicit", 0.1 * args.strain, args.threads, args.rate, **kw)
                 r = run_window(st, "implicit", args.strain, args.threads, args.rate, timestep=warm["dt_last"], **kw)
-                r["integrator"] = (f"implicit{' + drift' if args.drift else ''}, adapt_fraction {f:g}, {pc}, "
-                                   f"cg_tolerance {tol:g}")
+                extra = " + drift" if args.drift else " + midpoint" if args.midpoint else ""
+                r["integrator"] = f"implicit{extra}, adapt_fraction {f:g}, {pc}, cg_tolerance {tol:g}"
                 rows.append(r)
     base = rows[0]["strain_per_s"]
     print(f"N = {st.n}, φ = {st.n * np.pi / 6 / st.box.volume:.3g}, γ̇ = {args.rate:g}, "

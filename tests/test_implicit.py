@@ -165,6 +165,40 @@ def test_implicit_step_solves_the_discrete_equation():
     assert row["cg_iterations"] > 0 and row["cg_residual"] <= 1e-12 and row["dt"] == 2e-4
 
 
+def test_midpoint_step_solves_its_discrete_equation():
+    """With ``implicit_midpoint`` the step solves M (U^{n+1} − U^n)/Δt = F(x, U^{n+1}) + L(x*, U^{n+1}) − L(x, U^{n+1}):
+    the engine's forces at the new velocities plus the lubrication law at the midpoint x* = x + ½Δt U_pred minus
+    that at x. Without shear that difference is [R(x) − R(x*)] U, the matrix-free products of the two tables."""
+    from densesusp.engines.native import implicit as im
+
+    st = dense_state(500, 0.5, seed=9, rate=1.0)
+    eng = implicit_engine(500, phi=0.5, rate=1.0, kT=1.0, repulsion=True, brownian=True, dt=2e-4, threads=1,
+                          run__adaptive=False, run__cg_tolerance=1e-12, run__implicit_midpoint=True)
+    eng.start(st)
+    for _ in range(3):
+        eng.step(st)
+    v0, w0 = st.velocities.copy(), st.omegas.copy()
+    eng.step(st, want_virial=True)
+    imp = eng._implicit
+    u = np.concatenate([st.velocities, st.omegas], axis=1)
+    diff = np.zeros_like(u)
+    vir, part = np.zeros(9), np.zeros((1, 9))
+    args = (imp.cstart, imp.cj, imp.cn, imp.ch, imp.ck, imp.cres, imp.dn[0], imp.dres[0], 0.5)
+    im.midpoint_difference(u, *args, eng.rate, eng.rate * st.box.lz, False, False, diff, vir, part)
+    dv = st.velocities - v0
+    ok = np.abs(np.round(dv[:, 0] / (eng.rate * st.box.lz))) == 0  # no z-face crossing in the drift
+    expected = np.concatenate([eng.force, eng.torque], axis=1) + diff
+    accel = np.concatenate([MASS * dv, INERTIA * (st.omegas - w0)], axis=1) / eng.dt
+    np.testing.assert_allclose(accel[ok], expected[ok], rtol=0, atol=1e-8 * np.abs(expected).max())
+    # without shear the difference of the laws is the difference of the resistance products
+    r_x, r_mid = np.zeros_like(u), np.zeros_like(u)
+    im.matvec(u, r_x, imp.buf, imp.cstart, imp.cj, imp.cn, imp.cres, 0.5, 0.0, 0.0)
+    im.matvec(u, r_mid, imp.buf, imp.cstart, imp.cj, imp.dn[0], imp.dres[0], 0.5, 0.0, 0.0)
+    assert np.abs(r_mid - r_x).max() > 1e-4 * np.abs(r_x).max()  # the midpoint table differs from x's
+    im.midpoint_difference(u, *args, 0.0, 0.0, False, False, diff, vir, part)
+    np.testing.assert_allclose(diff, r_x - r_mid, rtol=0, atol=1e-10 * np.abs(r_x).max())
+
+
 def rest_temperatures(exact, dt, steps=2500, adaptive=False):
     st = dense_state(500, 0.45, seed=11, rate=0.0)
     rng = np.random.default_rng(0)
@@ -273,13 +307,18 @@ def test_config_validation():
         base_config(run__integrator="implicit", run__timestep=5e-3, run__dt_max=1e-3)
     # friction below γ̇ = 10: only with the drift term and a small step (Brownian pairs pile up at contact)
     fric = dict(run__integrator="implicit", model__friction=True, shear__rate=1.0)
-    with pytest.raises(ConfigError, match="model.friction = true at shear.rate = 1 .*implicit_drift = true"):
+    with pytest.raises(ConfigError, match="model.friction = true at shear.rate = 1 .*implicit_midpoint = true"):
         base_config(**fric)
     with pytest.raises(ConfigError, match="run.dt_max = 0.001"):
         base_config(**fric, run__implicit_drift=True)
     with pytest.raises(ConfigError, match="run.timestep = 0.0005"):
         base_config(**fric, run__implicit_drift=True, run__adaptive=False, run__timestep=5e-4)
+    with pytest.raises(ConfigError, match="run.dt_max = 0.002"):
+        base_config(**fric, run__implicit_midpoint=True, run__dt_max=2e-3)
+    with pytest.raises(ConfigError, match="run.implicit_midpoint"):
+        base_config(**fric, run__implicit_midpoint=True, run__implicit_drift=True)
     base_config(**fric, run__implicit_drift=True, run__dt_max=2.5e-4, run__timestep=1e-4)
+    base_config(**fric, run__implicit_midpoint=True)  # dt_max = 1e-3
     base_config(run__integrator="implicit", model__friction=True, shear__rate=10.0)
     with pytest.raises(ConfigError, match="run.cg_tolerance"):
         base_config(run__integrator="implicit", run__cg_tolerance=0.0)
@@ -442,8 +481,8 @@ def test_drift_solve_at_its_looser_tolerance_gives_nearly_the_converged_drift():
 @pytest.mark.slow
 def test_low_rate_friction_contacts_match_verlet_only_with_the_drift(monkeypatch):
     """γ̇ = 0.1 with friction switched on at a prepared (amorphous) φ = 0.54, N = 2048 state: over strain
-    0.025–0.05 the implicit step with the drift at Δt = 2.5e-4 forms nearly Verlet's number of contacts, the plain
-    implicit step at the same Δt about 3× as many (so RunConfig refuses it). Measured (two noise seeds each):
+    0.025–0.05 the implicit step with the drift (RFD at Δt = 2.5e-4, or the midpoint at 1e-3) forms nearly Verlet's
+    number of contacts, the plain implicit step at 2.5e-4 about 3× as many (so RunConfig refuses it). Measured (two noise seeds each):
     Verlet 316, 335; drift 371, 359 (+12 %: the O(Δt) error of this collapse of the pairs the Yukawa barrier held;
     at Δt = 1.25e-4 it is 307); plain 1078. The bound, 25 %, is that error plus the run-to-run noise (≈ 4 %)."""
     import densesusp.config as config_module
@@ -458,6 +497,8 @@ def test_low_rate_friction_contacts_match_verlet_only_with_the_drift(monkeypatch
     runs = {"verlet": dict(run__timestep=2e-5),
             "drift": dict(run__integrator="implicit", run__implicit_drift=True, run__adaptive=False,
                           run__timestep=2.5e-4),
+            "midpoint": dict(run__integrator="implicit", run__implicit_midpoint=True, run__adaptive=False,
+                             run__timestep=1e-3),
             "plain": dict(run__integrator="implicit", run__adaptive=False, run__timestep=2.5e-4)}
     contacts = {}
     for name, over in runs.items():
@@ -475,4 +516,44 @@ def test_low_rate_friction_contacts_match_verlet_only_with_the_drift(monkeypatch
     print("mean contacts, strain 0.025-0.05:", contacts)
     assert contacts["verlet"] > 100  # the network has begun to form
     assert abs(contacts["drift"] / contacts["verlet"] - 1.0) < 0.25, contacts
+    assert abs(contacts["midpoint"] / contacts["verlet"] - 1.0) < 0.25, contacts
     assert contacts["plain"] > 1.8 * contacts["verlet"], contacts
+
+
+def _relative_normal_velocities(draws, gap=0.01, dt=2e-3, **run):
+    """Two spheres at rest at surface gap ``gap`` (η0 = 10: the squeeze mode overdamped at this Δt, its Brownian
+    displacement per step ≪ the gap): the relative normal velocity after one implicit step from zero velocities,
+    for the Brownian draws of steps 0 … draws − 1 (the same draws for every ``run``)."""
+    from conftest import two_sphere_state
+
+    n = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+    st0 = two_sphere_state(1.0 + gap, n)
+    cfg = base_config(shear__rate=1.0, model__solvent_viscosity=10.0, run__integrator="implicit", run__timestep=dt,
+                      run__steps=1, run__adaptive=False, **run)
+    eng = NativeEngine(cfg, threads=1, kT=1.0, rate=0.0, settings=ForceSettings(repulsion=False))
+    st = st0.copy()
+    eng.start(st)
+    out = np.empty(draws)
+    for k in range(draws):
+        st.positions[:] = st0.positions
+        st.velocities[:] = 0.0
+        st.omegas[:] = 0.0
+        st.step = k
+        eng.step(st)
+        out[k] = np.dot(st.velocities[1] - st.velocities[0], n)
+    return out
+
+
+def test_midpoint_step_supplies_the_same_drift_as_the_random_finite_difference():
+    """Fixman's midpoint (R at x + ½Δt U) gives two close Brownian spheres the mean separating velocity kT∇·R⁻¹
+    that the RFD drift force gives (within 3 combined errors + 10 %); the plain step gives none. The three runs
+    share their Brownian draws, so the drift is measured as the mean difference to the plain step."""
+    draws = 3000
+    plain = _relative_normal_velocities(draws)
+    rfd = _relative_normal_velocities(draws, run__implicit_drift=True) - plain
+    mid = _relative_normal_velocities(draws, run__implicit_midpoint=True) - plain
+    m_r, e_r = rfd.mean(), rfd.std(ddof=1) / math.sqrt(draws)
+    m_m, e_m = mid.mean(), mid.std(ddof=1) / math.sqrt(draws)
+    print(f"drift velocity: rfd {m_r:.4f} ± {e_r:.4f}, midpoint {m_m:.4f} ± {e_m:.4f}; plain mean {plain.mean():.4f}")
+    assert m_r > 10 * e_r and m_m > 10 * e_m  # apart
+    assert abs(m_m - m_r) < 3 * math.hypot(e_m, e_r) + 0.1 * m_r

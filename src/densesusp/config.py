@@ -139,6 +139,7 @@ class RunSettings:
     adapt_gap_floor: float = 0.05  # gaps below this count as this in the Δt criterion (d); 0: h_in
     implicit_exact_kT: bool = False  # add R w to the noise: exact kT at any Δt (see docs/implicit.md)
     implicit_drift: bool = False  # add the kT∇·R⁻¹ drift (random finite difference): exact configurations
+    implicit_midpoint: bool = False  # R at the predicted midpoint (Fixman): the same drift, larger steps with friction
 
     def validate(self) -> None:
         _check("run.engine", self.engine, self.engine in ENGINES, f"one of {ENGINES}")
@@ -163,6 +164,8 @@ class RunSettings:
         _check("run.adapt_fraction", self.adapt_fraction, 0 < self.adapt_fraction <= 0.5, "0 < adapt_fraction <= 0.5")
         _check("run.adapt_gap_floor", self.adapt_gap_floor, 0 <= self.adapt_gap_floor <= 0.5,
                "0 <= adapt_gap_floor <= 0.5 d (0: the inner lubrication gap h_in)")
+        _check("run.implicit_midpoint", self.implicit_midpoint, not (self.implicit_midpoint and self.implicit_drift),
+               "not together with run.implicit_drift = true (two ways to the same drift term: choose one)")
         if self.integrator == "implicit" and self.adaptive:
             _check("run.timestep", self.timestep, self.dt_min <= self.timestep <= self.dt_max,
                    f"dt_min <= timestep <= dt_max ({self.dt_min:g} .. {self.dt_max:g}) with the adaptive implicit step")
@@ -173,8 +176,10 @@ class RunSettings:
 
 PAPER_RATES = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0]
 IMPLICIT_FRICTION_MIN_RATE = 10.0  # the plain implicit step with friction is validated at γ̇ = 10, wrong at 0.1 and 1
-# below it, implicit + friction needs the drift term and a step this small (contacts and η as Verlet's at γ̇ = 0.1, 1)
+# below it, implicit + friction needs the drift term and a step this small (contacts and η as Verlet's at γ̇ = 0.1, 1):
+# by the random finite difference (implicit_drift) or, with a larger step, by the midpoint (implicit_midpoint)
 IMPLICIT_FRICTION_DRIFT_DT_MAX = 2.5e-4
+IMPLICIT_FRICTION_MIDPOINT_DT_MAX = 1e-3
 
 
 @dataclass
@@ -275,14 +280,17 @@ class RunConfig:
         r = self.run
         if self.model.friction and r.integrator == "implicit" and self.shear.rate < IMPLICIT_FRICTION_MIN_RATE:
             largest = r.dt_max if r.adaptive else r.timestep
-            if not (r.implicit_drift and largest <= IMPLICIT_FRICTION_DRIFT_DT_MAX):
+            ok = ((r.implicit_midpoint and largest <= IMPLICIT_FRICTION_MIDPOINT_DT_MAX)
+                  or (r.implicit_drift and largest <= IMPLICIT_FRICTION_DRIFT_DT_MAX))
+            if not ok:
                 raise ConfigError(
                     f"run.integrator = 'implicit' with model.friction = true at shear.rate = {self.shear.rate:g} "
-                    f"(< {IMPLICIT_FRICTION_MIN_RATE:g}) needs run.implicit_drift = true (now "
-                    f"{str(r.implicit_drift).lower()}) and a step <= {IMPLICIT_FRICTION_DRIFT_DT_MAX:g} "
-                    f"(run.{'dt_max' if r.adaptive else 'timestep'} = {largest:g}): with larger steps, or without "
-                    "the drift, Brownian pairs accumulate at contact (1.2-4x Verlet's contacts, docs/implicit.md); "
-                    "or use run.integrator = 'verlet' with run.timestep <= 2e-5")
+                    f"(< {IMPLICIT_FRICTION_MIN_RATE:g}) needs run.implicit_midpoint = true with a step <= "
+                    f"{IMPLICIT_FRICTION_MIDPOINT_DT_MAX:g}, or run.implicit_drift = true with a step <= "
+                    f"{IMPLICIT_FRICTION_DRIFT_DT_MAX:g} (now implicit_midpoint = {str(r.implicit_midpoint).lower()}, "
+                    f"implicit_drift = {str(r.implicit_drift).lower()}, run.{'dt_max' if r.adaptive else 'timestep'}"
+                    f" = {largest:g}): otherwise Brownian pairs accumulate at contact (1.2-4x Verlet's contacts, "
+                    "docs/implicit.md); or use run.integrator = 'verlet' with run.timestep <= 2e-5")
         if self.model.friction and self.shear.rate == 0 and self.model.contact_stiffness == 0:
             raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "
                               "the paper's k = 1e4 * rate vanishes; give the stiffness explicitly")

@@ -74,6 +74,15 @@ whose Euler–Maruyama discretisation overshoots into contact once sqrt(2kTΔt/a
 Δt = 1e-3, +7 % at 2.5e-4, so ``RunConfig`` allows implicit + friction below γ̇ = 10 only with the drift and
 dt_max ≤ 2.5e-4.
 
+``implicit_midpoint = true`` gets the same drift by Fixman's midpoint instead: predictor ΔU_p = A(x)⁻¹F(x, U^n)
+(to the drift's looser tolerance), the pair table at x* = x + ½Δt (U^n + ΔU_p) (Lees–Edwards jump included),
+corrector A(x*) U^{n+1} = A(x) U^n + F(x, U^n), i.e. M (U^{n+1} − U^n)/Δt = F(x, U^{n+1}) + [R(x) − R(x*)] U^{n+1}.
+Since x* is correlated with the Brownian force, E[A(x*)⁻¹ F_B] = kT ∇·A⁻¹ + O(Δt) (the mean of the midpoint
+expansion), the RFD's drift. Its O(Δt) error differs: an approaching pair meets the resistance of where it is
+going, so the overshoot into contact that the Itô step makes is damped. On sample steps the difference
+−[R(x*) − R(x)] U^{n+1} is booked under lubrication. The affine terms b stay at x (an O(γ̇Δt) inconsistency).
+Cost: like the RFD, one more solve and one resistance table per step.
+
 Adaptive step (``[run] adaptive = true``). After each solve, with Δu_n the normal relative velocity of a
 lubricated pair (Lees–Edwards jump included) and v' = v − u∞ the peculiar velocity,
 
@@ -557,16 +566,17 @@ def rfd_directions(seed, step, n, out):
 
 
 @njit(parallel=True, cache=True)
-def displaced_pairs(w, scale, cstart, cj, cn, ch, a, eta0, xi_in, dn, dres):
+def displaced_pairs(w, scale, vjump, cstart, cj, cn, ch, ck, a, eta0, xi_in, dn, dres):
     """Unit vectors and resistances of the compact lubricated pairs at the positions x + scale·W, from their
     separations at x, d = (h + 2a) n of the compact table (the same pairs: a pair the displacement carries across
-    the hard cutoff keeps its resistances continuous)."""
+    the hard cutoff keeps its resistances continuous). ``vjump`` = γ̇Lz when W are velocities (the midpoint): a
+    pair through a z image (index k) moves apart by scale·(W_j − W_i − k γ̇Lz) in x; 0 for the RFD directions."""
     n = cstart.shape[0] - 1
     for i in prange(n):
         for q in range(cstart[i], cstart[i + 1]):
             j = cj[q]
             r0 = ch[q] + 2.0 * a
-            dx = r0 * cn[q, 0] + scale * (w[j, 0] - w[i, 0])
+            dx = r0 * cn[q, 0] + scale * (w[j, 0] - w[i, 0] - ck[q] * vjump)
             dy = r0 * cn[q, 1] + scale * (w[j, 1] - w[i, 1])
             dz = r0 * cn[q, 2] + scale * (w[j, 2] - w[i, 2])
             r = math.sqrt(dx * dx + dy * dy + dz * dz)
@@ -577,6 +587,44 @@ def displaced_pairs(w, scale, cstart, cj, cn, ch, a, eta0, xi_in, dn, dres):
             dres[q, 0] = a_sq
             dres[q, 1] = a_sh
             dres[q, 2] = a_pu
+
+
+@njit(cache=True)
+def midpoint_difference(u, cstart, cj, cn, ch, ck, cres, dn, dres, a, rate, vjump, want_virial, want_particle, force,
+                        virial, particle):
+    """For every compact pair the full lubrication law (Lees–Edwards jump and −hΓ·n shift included) at velocities
+    u with the midpoint table (dn, dres) minus the same with the table at x (cn, cres): the forces/torques into
+    ``force`` (N, 6) and, if asked, Σ d ⊗ F_i into ``virial`` (9; half to each particle in ``particle`` (N, 9) if
+    ``want_particle``), d = r_j − r_i as in ``drift_virial``. With u = 0 it is [R(x*) − R(x)] s, the affine
+    part the corrector must see at x*; with u = U^{n+1} the whole lubrication force the step applied beyond the
+    evaluation at x."""
+    n = cstart.shape[0] - 1
+    force[:, :] = 0.0
+    for i in range(n):
+        for q in range(cstart[i], cstart[i + 1]):
+            j = cj[q]
+            dvx = u[j, 0] - u[i, 0] - ck[q] * vjump
+            dvy = u[j, 1] - u[i, 1]
+            dvz = u[j, 2] - u[i, 2]
+            f1 = lubrication_pair(dn[q, 0], dn[q, 1], dn[q, 2], ch[q], dvx, dvy, dvz, u[i, 3], u[i, 4], u[i, 5],
+                                  u[j, 3], u[j, 4], u[j, 5], a, rate, dres[q, 0], dres[q, 1], dres[q, 2])
+            f0 = lubrication_pair(cn[q, 0], cn[q, 1], cn[q, 2], ch[q], dvx, dvy, dvz, u[i, 3], u[i, 4], u[i, 5],
+                                  u[j, 3], u[j, 4], u[j, 5], a, rate, cres[q, 0], cres[q, 1], cres[q, 2])
+            for d in range(3):
+                df = f1[d] - f0[d]
+                force[i, d] += df
+                force[j, d] -= df
+                force[i, 3 + d] += f1[3 + d] - f0[3 + d]
+                force[j, 3 + d] += f1[6 + d] - f0[6 + d]
+            if want_virial:
+                r0 = ch[q] + 2.0 * a
+                for al in range(3):
+                    for be in range(3):
+                        w = r0 * cn[q, al] * (f1[be] - f0[be])
+                        virial[3 * al + be] += w
+                        if want_particle:
+                            particle[i, 3 * al + be] += 0.5 * w
+                            particle[j, 3 * al + be] += 0.5 * w
 
 
 @njit(cache=True)
@@ -622,6 +670,7 @@ class ImplicitIntegrator:
         self.gap_floor = run.adapt_gap_floor
         self.exact_kT = run.implicit_exact_kT
         self.drift = run.implicit_drift
+        self.midpoint = run.implicit_midpoint
         self.dt = engine.dt
         self.cg_iterations = 0
         self.cg_residual = 0.0
@@ -651,6 +700,9 @@ class ImplicitIntegrator:
             self.v_rfd = np.zeros((n, 6))
             self.y_rfd = np.zeros((n, 6))
             self.f_drift = np.zeros((n, 6))
+            self.zero6 = np.zeros((n, 6))
+            self._vir9 = np.zeros(9)
+            self._part9 = np.zeros((1, 9))
             self._vecs = [np.zeros((n, 6)) for _ in range(6)]
             self.zero3 = np.zeros((n, 3))
             self.zero3b = np.zeros((n, 3))
@@ -715,9 +767,9 @@ class ImplicitIntegrator:
         return y
 
     def solve(self, rhs: np.ndarray, x: np.ndarray, dt: float | None = None,
-              tolerance: float | None = None) -> tuple[int, float]:
+              tolerance: float | None = None, midpoint: bool = False) -> tuple[int, float]:
         """Preconditioned CG for (M/Δt + R) x = rhs, x holding the initial guess, to ‖r‖ ≤ tolerance ‖r₀‖
-        (default ``run.cg_tolerance``).
+        (default ``run.cg_tolerance``); ``midpoint``: with R at the midpoint table (``dn[0]``, ``dres[0]``).
 
         Returns (iterations, ‖r‖/‖r₀‖), r₀ = rhs − A x₀ the residual of the initial guess. The 6×6 blocks are
         built once per pair table and Δt (the drift's solve and the step's share them).
@@ -726,11 +778,12 @@ class ImplicitIntegrator:
 
         dt_, dr_ = self.coefficients(dt)
         rs, nb = self.cstart, self.cj
-        if self._factored != (dt_, dr_):
-            block_jacobi(rs, nb, self.cn, self.cres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks)
-            self._factored = (dt_, dr_)
+        pn, pres = (self.dn[0], self.dres[0]) if midpoint else (self.cn, self.cres)
+        if self._factored != (dt_, dr_, midpoint):
+            block_jacobi(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks)
+            self._factored = (dt_, dr_, midpoint)
         r, z, p, ap, y, acc = self._vecs
-        return pcg(rhs, x, r, z, p, ap, y, acc, self.buf, rs, nb, self.cn, self.cres, RADIUS, dt_, dr_, self.blocks,
+        return pcg(rhs, x, r, z, p, ap, y, acc, self.buf, rs, nb, pn, pres, RADIUS, dt_, dr_, self.blocks,
                    self.inv_blocks, self.sgs, self.tolerance if tolerance is None else tolerance,
                    self.max_iterations)
 
@@ -766,22 +819,29 @@ class ImplicitIntegrator:
             thermal_velocities(state.seed, state.step, state.n, math.sqrt(eng.kT / MASS),
                                math.sqrt(eng.kT / INERTIA), self.w)
             rhs += self.apply(self.w, inertia=False)
-        drift = self.drift and eng.kT > 0 and eng.settings.brownian and eng.settings.lubrication
+        brownian_lub = eng.kT > 0 and eng.settings.brownian and eng.settings.lubrication
+        drift = self.drift and brownian_lub
+        midpoint = self.midpoint and brownian_lub
         if drift:
             rhs += self.drift_force(state)
         du[:] = 0.0
-        it, res = self.solve(rhs, du)
+        if midpoint:
+            it, res = self._midpoint_solve(state)
+        else:
+            it, res = self.solve(rhs, du)
+            state.velocities += du[:, :3]
+            state.omegas += du[:, 3:]
         self.cg_iterations, self.cg_residual = it, res
         self.total_iterations += it
         self.solves += 1
-        state.velocities += du[:, :3]
-        state.omegas += du[:, 3:]
         if want_virial:
             eng.compute_forces(state, state.step, True, want_particle, update_history=False)
             if exact:
                 self._exact_kT_virial(state, want_particle)
             if drift:
                 self._add_drift_virial(state, want_particle)
+            if midpoint:
+                self._add_midpoint_virial(state, want_particle)
         if self.adaptive:
             self.u[:, :3] = state.velocities
             self.u[:, 3:] = state.omegas
@@ -805,8 +865,8 @@ class ImplicitIntegrator:
         out = self.f_drift
         eta0 = eng.config.model.solvent_viscosity
         for k, sign in enumerate((1.0, -1.0)):
-            displaced_pairs(self.w, 0.5 * sign * RFD_DELTA, self.cstart, self.cj, self.cn, self.ch, RADIUS, eta0,
-                            p[pairmod.P_XI_IN], self.dn[k], self.dres[k])
+            displaced_pairs(self.w, 0.5 * sign * RFD_DELTA, 0.0, self.cstart, self.cj, self.cn, self.ch, self.ck,
+                            RADIUS, eta0, p[pairmod.P_XI_IN], self.dn[k], self.dres[k])
             matvec(self.v_rfd, self.y_rfd, self.buf, self.cstart, self.cj, self.dn[k], self.dres[k], RADIUS, 0.0, 0.0)
             if sign > 0:
                 out[:] = self.y_rfd
@@ -814,6 +874,51 @@ class ImplicitIntegrator:
                 out -= self.y_rfd
         out *= -eng.kT / RFD_DELTA
         return out
+
+    def _midpoint_solve(self, state) -> tuple[int, float]:
+        """The Fixman midpoint step (module docstring): predictor ΔU_p = A(x)⁻¹F(x, U^n) to the drift's looser
+        tolerance, the pair table at x* = x + ½Δt(U^n + ΔU_p), corrector A(x*) U^{n+1} = A(x) U^n + F(x, U^n) from
+        U^n + ΔU_p. Leaves U^{n+1} in the state and in ``u``; returns the corrector's (iterations, residual)."""
+        eng = self.engine
+        from .engine import RADIUS
+
+        p = eng.params
+        du, rhs, u = self.du, self.rhs, self.u
+        self.solve(rhs, du, tolerance=min(RFD_CG_LOOSER * self.tolerance, RFD_CG_TOLERANCE))
+        u[:, :3] = state.velocities
+        u[:, 3:] = state.omegas
+        rhs2 = self.apply(u, self.y_rfd)  # A(x) U^n (y_rfd is free: no RFD in this scheme)
+        rhs2 += rhs
+        u += du
+        vjump = eng.rate * state.box.lz
+        displaced_pairs(u, 0.5 * self.dt, vjump, self.cstart, self.cj, self.cn, self.ch, self.ck,
+                        RADIUS, eng.config.model.solvent_viscosity, p[pairmod.P_XI_IN], self.dn[0], self.dres[0])
+        # the affine part (jump, −hΓ·n) of the lubrication at x* instead of x
+        midpoint_difference(self.zero6, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres, self.dn[0],
+                            self.dres[0], RADIUS, eng.rate, vjump, False, False, self.f_drift, self._vir9,
+                            self._part9)
+        rhs2 += self.f_drift
+        it, res = self.solve(rhs2, u, midpoint=True)
+        state.velocities[:] = u[:, :3]
+        state.omegas[:] = u[:, 3:]
+        return it, res
+
+    def _add_midpoint_virial(self, state, want_particle):
+        """Book the lubrication law at x* minus that at x, at U^{n+1} — the part of the applied lubrication force
+        that the force evaluation at x (on sample steps) does not see — under lubrication."""
+        eng = self.engine
+        from .engine import RADIUS
+
+        vir = np.zeros(9)
+        part = np.zeros((state.n, 9)) if want_particle else np.zeros((1, 9))
+        self.u[:, :3] = state.velocities
+        self.u[:, 3:] = state.omegas
+        midpoint_difference(self.u, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres, self.dn[0],
+                            self.dres[0], RADIUS, eng.rate, eng.rate * state.box.lz, True, want_particle,
+                            self.f_drift, vir, part)
+        eng.last_virial[pairmod.F_LUB] += vir.reshape(3, 3)
+        if want_particle:
+            eng.last_particle_virial[:, pairmod.F_LUB] += part.reshape(state.n, 3, 3)
 
     def _add_drift_virial(self, state, want_particle):
         """Book the drift force's pair virial under lubrication: it is the mean force of the Brownian motion against
