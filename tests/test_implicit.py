@@ -482,9 +482,10 @@ def test_drift_solve_at_its_looser_tolerance_gives_nearly_the_converged_drift():
 def test_low_rate_friction_contacts_match_verlet_only_with_the_drift(monkeypatch):
     """γ̇ = 0.1 with friction switched on at a prepared (amorphous) φ = 0.54, N = 2048 state: over strain
     0.025–0.05 the implicit step with the drift (RFD at Δt = 2.5e-4, or the midpoint at 1e-3) forms nearly Verlet's
-    number of contacts, the plain implicit step at 2.5e-4 about 3× as many (so RunConfig refuses it). Measured (two noise seeds each):
-    Verlet 316, 335; drift 371, 359 (+12 %: the O(Δt) error of this collapse of the pairs the Yukawa barrier held;
-    at Δt = 1.25e-4 it is 307); plain 1078. The bound, 25 %, is that error plus the run-to-run noise (≈ 4 %)."""
+    number of contacts, the plain implicit step at 2.5e-4 about 3× as many (so RunConfig refuses it). Measured
+    (two noise seeds for the first two): Verlet 316, 335; RFD 371, 359 (+12 %: the O(Δt) error of this collapse of
+    the pairs the Yukawa barrier held; at Δt = 1.25e-4 it is 307); midpoint 309; plain 1078. The bound, 25 %, is
+    the RFD's error plus the run-to-run noise (≈ 4 %)."""
     import densesusp.config as config_module
     from densesusp.protocol import prepare
 

@@ -494,22 +494,17 @@ def _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r,
 
 @njit(cache=True)
 def pcg(rhs, x, r, z, p, ap, y, acc, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r, blocks, inv_blocks,
-        sgs, tol, max_it, r_ref=0.0):
-    """Preconditioned CG for (diag + R_pair) x = rhs from the initial x; stops at ‖r‖ ≤ tol ‖r_ref‖, r_ref the
-    initial residual ‖r₀‖ unless given (> 0: a reference scale independent of the initial guess).
+        sgs, tol, max_it):
+    """Preconditioned CG for (diag + R_pair) x = rhs from the initial x; stops at ‖r‖ ≤ tol ‖r₀‖.
 
     Preconditioner: 6×6 block-Jacobi, or (``sgs``) symmetric block Gauss–Seidel within row chunks.
-    Returns (iterations, ‖r‖/r_ref); (0, 0) when the initial guess solves the system to round-off.
+    Returns (iterations, ‖r‖/‖r₀‖); (0, 0) when the initial guess solves the system to round-off.
     """
     matvec(x, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
     r[:, :] = rhs - ap
     r0 = math.sqrt(_dot(r, r))
     if r0 <= 1e-14 * math.sqrt(_dot(rhs, rhs)):
         return 0, 0.0
-    if r_ref <= 0.0:
-        r_ref = r0
-    if r0 <= tol * r_ref:
-        return 0, r0 / r_ref
     rz = _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc)
     p[:, :] = z
     it = 0
@@ -519,12 +514,12 @@ def pcg(rhs, x, r, z, p, ap, y, acc, buf, row_start, neighbors, pn, pres, a, dia
         matvec(p, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
         alpha = rz / _dot(p, ap)
         rnorm = math.sqrt(_axpy_pair(alpha, p, ap, x, r))
-        if rnorm <= tol * r_ref or not math.isfinite(rnorm):
+        if rnorm <= tol * r0 or not math.isfinite(rnorm):
             break
         rz_new = _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc)
         _update_direction(rz_new / rz, z, p)
         rz = rz_new
-    return it, rnorm / r_ref
+    return it, rnorm / r0
 
 
 @njit(parallel=True, cache=True)
@@ -772,10 +767,9 @@ class ImplicitIntegrator:
         return y
 
     def solve(self, rhs: np.ndarray, x: np.ndarray, dt: float | None = None,
-              tolerance: float | None = None, midpoint: bool = False, reference: float = 0.0) -> tuple[int, float]:
+              tolerance: float | None = None, midpoint: bool = False) -> tuple[int, float]:
         """Preconditioned CG for (M/Δt + R) x = rhs, x holding the initial guess, to ‖r‖ ≤ tolerance ‖r₀‖
-        (default ``run.cg_tolerance``; ‖r₀‖ the initial residual, or ``reference`` if > 0); ``midpoint``: with R
-        at the midpoint table (``dn[0]``, ``dres[0]``).
+        (default ``run.cg_tolerance``); ``midpoint``: with R at the midpoint table (``dn[0]``, ``dres[0]``).
 
         Returns (iterations, ‖r‖/‖r₀‖), r₀ = rhs − A x₀ the residual of the initial guess. The 6×6 blocks are
         built once per pair table and Δt (the drift's solve and the step's share them).
@@ -791,7 +785,7 @@ class ImplicitIntegrator:
         r, z, p, ap, y, acc = self._vecs
         return pcg(rhs, x, r, z, p, ap, y, acc, self.buf, rs, nb, pn, pres, RADIUS, dt_, dr_, self.blocks,
                    self.inv_blocks, self.sgs, self.tolerance if tolerance is None else tolerance,
-                   self.max_iterations, reference)
+                   self.max_iterations)
 
     # ------------------------------------------------------------------ stepping
     def step(self, state, want_virial: bool = False, want_particle: bool = False) -> None:
@@ -904,9 +898,10 @@ class ImplicitIntegrator:
                             self.dres[0], RADIUS, eng.rate, vjump, False, False, self.f_drift, self._vir9,
                             self._part9)
         rhs2 += self.f_drift
-        # to the plain step's accuracy: the residual relative to the force F(x, U^n), not to the corrector's own
-        # (already small) initial residual from the predictor's velocities
-        it, res = self.solve(rhs2, u, midpoint=True, reference=float(np.sqrt(np.sum(rhs * rhs))))
+        # relative to the corrector's own initial residual: what it must resolve is the midpoint's change to the
+        # predictor's velocities, the drift; to ‖F‖ instead (7.7 instead of 10.3 iterations frictionless at γ̇ = 1)
+        # the repulsion pressure moved 1.7 (1.5 combined errors) back toward the plain step's bias
+        it, res = self.solve(rhs2, u, midpoint=True)
         state.velocities[:] = u[:, :3]
         state.omegas[:] = u[:, 3:]
         return it, res
