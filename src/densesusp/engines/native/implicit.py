@@ -76,12 +76,14 @@ dt_max ≤ 2.5e-4.
 
 ``implicit_midpoint = true`` gets the same drift by Fixman's midpoint instead: predictor ΔU_p = A(x)⁻¹F(x, U^n)
 (to the drift's looser tolerance), the pair table at x* = x + ½Δt (U^n + ΔU_p) (Lees–Edwards jump included),
-corrector A(x*) U^{n+1} = A(x) U^n + F(x, U^n), i.e. M (U^{n+1} − U^n)/Δt = F(x, U^{n+1}) + [R(x) − R(x*)] U^{n+1}.
-Since x* is correlated with the Brownian force, E[A(x*)⁻¹ F_B] = kT ∇·A⁻¹ + O(Δt) (the mean of the midpoint
-expansion), the RFD's drift. Its O(Δt) error differs: an approaching pair meets the resistance of where it is
-going, so the overshoot into contact that the Itô step makes is damped. On sample steps the difference
-−[R(x*) − R(x)] U^{n+1} is booked under lubrication. The affine terms b stay at x (an O(γ̇Δt) inconsistency).
-Cost: like the RFD, one more solve and one resistance table per step.
+corrector A(x*) U^{n+1} = A(x) U^n + F(x, U^n) + L(x*, 0) − L(x, 0), L the pair lubrication law, whose value at
+U = 0 is its affine part (the velocity jump of pairs through a z image, the −hΓ·n shift): so the step applies
+M (U^{n+1} − U^n)/Δt = F(x, U^{n+1}) + L(x*, U^{n+1}) − L(x, U^{n+1}), the whole lubrication law at x*. Since x*
+is correlated with the Brownian force, E[A(x*)⁻¹ F_B] = kT ∇·A⁻¹ + O(Δt) (the mean of the midpoint expansion),
+the RFD's drift. Its O(Δt) error differs: an approaching pair meets the resistance of where it is going, so the
+overshoot into contact that the Itô step makes is damped (with friction at γ̇ = 0.1 the contacts stay within 3 %
+of Verlet's at Δt = 1e-3, where the RFD gives +46 %). On sample steps L(x*, U^{n+1}) − L(x, U^{n+1}) is booked
+under lubrication. Cost: like the RFD, one more solve and one resistance table per step.
 
 Adaptive step (``[run] adaptive = true``). After each solve, with Δu_n the normal relative velocity of a
 lubricated pair (Lees–Edwards jump included) and v' = v − u∞ the peculiar velocity,
@@ -877,8 +879,9 @@ class ImplicitIntegrator:
 
     def _midpoint_solve(self, state) -> tuple[int, float]:
         """The Fixman midpoint step (module docstring): predictor ΔU_p = A(x)⁻¹F(x, U^n) to the drift's looser
-        tolerance, the pair table at x* = x + ½Δt(U^n + ΔU_p), corrector A(x*) U^{n+1} = A(x) U^n + F(x, U^n) from
-        U^n + ΔU_p. Leaves U^{n+1} in the state and in ``u``; returns the corrector's (iterations, residual)."""
+        tolerance, the pair table at x* = x + ½Δt(U^n + ΔU_p), corrector A(x*) U^{n+1} = A(x) U^n + F(x, U^n)
+        + L(x*, 0) − L(x, 0) from U^n + ΔU_p. Leaves U^{n+1} in the state and in ``u``; returns the corrector's
+        (iterations, residual)."""
         eng = self.engine
         from .engine import RADIUS
 
