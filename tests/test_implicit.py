@@ -265,6 +265,24 @@ def test_adaptive_step_strain_thermo_and_exact_resume(tmp_path, monkeypatch):
     np.testing.assert_array_equal(t["sigma_xz"], b["sigma_xz"])
 
 
+def test_midpoint_with_friction_resumes_bit_for_bit(tmp_path, monkeypatch):
+    """The midpoint step with friction below γ̇ = 10 (the combination RunConfig accepts) keeps no state beyond the
+    checkpoint's: a run killed after a checkpoint resumes to the same positions, velocities and contact springs."""
+    st = dense_state(500, 0.5, seed=13, rate=1.0)
+    cfg = base_config(system__n_particles=500, system__volume_fraction=0.5, shear__rate=1.0, model__friction=True,
+                      run__steps=200, run__integrator="implicit", run__implicit_midpoint=True, run__timestep=1e-4,
+                      run__sample_every=10, run__trajectory_every=100, run__checkpoint_every=100, run__threads=1)
+    full = simulation.run(cfg, tmp_path / "full", st, progress=False, prepare_log=lambda m: None)
+    run_until_killed(monkeypatch, cfg, tmp_path / "part", st, 150)
+    resumed = simulation.run(cfg, tmp_path / "part", progress=False, prepare_log=lambda m: None)
+    np.testing.assert_array_equal(resumed.positions, full.positions)
+    np.testing.assert_array_equal(resumed.velocities, full.velocities)
+    np.testing.assert_array_equal(resumed.contact_springs, full.contact_springs)
+    assert len(full.contact_pairs) > 0  # contacts formed, so the springs were part of the test
+    t = read_thermo(tmp_path / "full" / "thermo.csv")
+    assert t["dt"].max() > 1e-4  # it adapts
+
+
 def test_adaptive_run_ends_at_the_configured_strain_and_resumes(tmp_path, monkeypatch):
     """run.steps = 0 with the adaptive step: the run covers shear.strain (not strain / (γ̇ · first Δt)), and a run
     killed on the way resumes to the same end, bit for bit."""
