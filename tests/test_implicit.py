@@ -183,8 +183,8 @@ def test_midpoint_step_solves_its_discrete_equation():
     u = np.concatenate([st.velocities, st.omegas], axis=1)
     diff = np.zeros_like(u)
     vir, part = np.zeros(9), np.zeros((1, 9))
-    args = (imp.cstart, imp.cj, imp.cn, imp.ch, imp.ck, imp.cres, imp.dn[0], imp.dres[0], 0.5)
-    im.midpoint_difference(u, *args, eng.rate, eng.rate * st.box.lz, False, False, diff, vir, part)
+    args = (imp.cstart, imp.cj, imp.cn, imp.ch, imp.ck, imp.dn[0], imp.dres[0], imp.cn, imp.cres, 0.5)
+    im.lubrication_difference(u, *args, eng.rate, eng.rate * st.box.lz, False, False, diff, vir, part)
     dv = st.velocities - v0
     ok = np.abs(np.round(dv[:, 0] / (eng.rate * st.box.lz))) == 0  # no z-face crossing in the drift
     expected = np.concatenate([eng.force, eng.torque], axis=1) + diff
@@ -195,7 +195,7 @@ def test_midpoint_step_solves_its_discrete_equation():
     im.matvec(u, r_x, imp.buf, imp.cstart, imp.cj, imp.cn, imp.cres, 0.5, 0.0, 0.0)
     im.matvec(u, r_mid, imp.buf, imp.cstart, imp.cj, imp.dn[0], imp.dres[0], 0.5, 0.0, 0.0)
     assert np.abs(r_mid - r_x).max() > 1e-4 * np.abs(r_x).max()  # the midpoint table differs from x's
-    im.midpoint_difference(u, *args, 0.0, 0.0, False, False, diff, vir, part)
+    im.lubrication_difference(u, *args, 0.0, 0.0, False, False, diff, vir, part)
     np.testing.assert_allclose(diff, r_x - r_mid, rtol=0, atol=1e-10 * np.abs(r_x).max())
 
 

@@ -592,14 +592,16 @@ def displaced_pairs(w, scale, vjump, cstart, cj, cn, ch, ck, a, eta0, xi_in, dn,
 
 
 @njit(cache=True)
-def midpoint_difference(u, cstart, cj, cn, ch, ck, cres, dn, dres, a, rate, vjump, want_virial, want_particle, force,
-                        virial, particle):
-    """For every compact pair the full lubrication law (Lees–Edwards jump and −hΓ·n shift included) at velocities
-    u with the midpoint table (dn, dres) minus the same with the table at x (cn, cres): the forces/torques into
-    ``force`` (N, 6) and, if asked, Σ d ⊗ F_i into ``virial`` (9; half to each particle in ``particle`` (N, 9) if
-    ``want_particle``), d = r_j − r_i as in ``drift_virial``. With u = 0 it is [R(x*) − R(x)] s, the affine
-    part the corrector must see at x*; with u = U^{n+1} the whole lubrication force the step applied beyond the
-    evaluation at x."""
+def lubrication_difference(u, cstart, cj, cn, ch, ck, pn1, res1, pn0, res0, a, rate, vjump, want_virial,
+                           want_particle, force, virial, particle):
+    """For every compact pair the full lubrication law (Lees–Edwards jump ``vjump`` and −hΓ·n shift included) at
+    velocities u with the pair table (pn1, res1) minus the same with (pn0, res0): the forces/torques into ``force``
+    (N, 6) and, if asked, Σ d ⊗ F_i into ``virial`` (9; half to each particle in ``particle`` (N, 9) if
+    ``want_particle``), d = r_j − r_i from the table at x (cn, ch).
+
+    Midpoint: tables x* and x; with u = 0 it is the affine part the corrector must see at x*, with u = U^{n+1} the
+    lubrication the step applied beyond the evaluation at x. RFD drift: tables x + δW/2 minus x − δW/2 at
+    u = A⁻¹W with rate = vjump = 0 (the linear law); times kT/δ that is the drift force."""
     n = cstart.shape[0] - 1
     force[:, :] = 0.0
     for i in range(n):
@@ -608,10 +610,10 @@ def midpoint_difference(u, cstart, cj, cn, ch, ck, cres, dn, dres, a, rate, vjum
             dvx = u[j, 0] - u[i, 0] - ck[q] * vjump
             dvy = u[j, 1] - u[i, 1]
             dvz = u[j, 2] - u[i, 2]
-            f1 = lubrication_pair(dn[q, 0], dn[q, 1], dn[q, 2], ch[q], dvx, dvy, dvz, u[i, 3], u[i, 4], u[i, 5],
-                                  u[j, 3], u[j, 4], u[j, 5], a, rate, dres[q, 0], dres[q, 1], dres[q, 2])
-            f0 = lubrication_pair(cn[q, 0], cn[q, 1], cn[q, 2], ch[q], dvx, dvy, dvz, u[i, 3], u[i, 4], u[i, 5],
-                                  u[j, 3], u[j, 4], u[j, 5], a, rate, cres[q, 0], cres[q, 1], cres[q, 2])
+            f1 = lubrication_pair(pn1[q, 0], pn1[q, 1], pn1[q, 2], ch[q], dvx, dvy, dvz, u[i, 3], u[i, 4], u[i, 5],
+                                  u[j, 3], u[j, 4], u[j, 5], a, rate, res1[q, 0], res1[q, 1], res1[q, 2])
+            f0 = lubrication_pair(pn0[q, 0], pn0[q, 1], pn0[q, 2], ch[q], dvx, dvy, dvz, u[i, 3], u[i, 4], u[i, 5],
+                                  u[j, 3], u[j, 4], u[j, 5], a, rate, res0[q, 0], res0[q, 1], res0[q, 2])
             for d in range(3):
                 df = f1[d] - f0[d]
                 force[i, d] += df
@@ -627,32 +629,6 @@ def midpoint_difference(u, cstart, cj, cn, ch, ck, cres, dn, dres, a, rate, vjum
                         if want_particle:
                             particle[i, 3 * al + be] += 0.5 * w
                             particle[j, 3 * al + be] += 0.5 * w
-
-
-@njit(cache=True)
-def drift_virial(v, cstart, cj, cn, ch, a, scale, dn_p, dres_p, dn_m, dres_m, want_particle, out, out_particle):
-    """Σ_pairs d ⊗ F_i of the drift force (d = r_j − r_i, F_i = scale [L_i(+) − L_i(−)], L the lubrication force on
-    i at velocities v with the displaced pair data), into ``out`` (9) and, if asked, half to each particle."""
-    n = cstart.shape[0] - 1
-    for i in range(n):
-        for q in range(cstart[i], cstart[i + 1]):
-            j = cj[q]
-            r0 = ch[q] + 2.0 * a
-            dx, dy, dz = r0 * cn[q, 0], r0 * cn[q, 1], r0 * cn[q, 2]
-            fp = _pair_action(dn_p[q, 0], dn_p[q, 1], dn_p[q, 2], dres_p[q, 0], dres_p[q, 1], dres_p[q, 2], a, v, i, j)
-            fm = _pair_action(dn_m[q, 0], dn_m[q, 1], dn_m[q, 2], dres_m[q, 0], dres_m[q, 1], dres_m[q, 2], a, v, i, j)
-            f0 = scale * (fp[0] - fm[0])
-            f1 = scale * (fp[1] - fm[1])
-            f2 = scale * (fp[2] - fm[2])
-            d = (dx, dy, dz)
-            f = (f0, f1, f2)
-            for al in range(3):
-                for be in range(3):
-                    w = d[al] * f[be]
-                    out[3 * al + be] += w
-                    if want_particle:
-                        out_particle[i, 3 * al + be] += 0.5 * w
-                        out_particle[j, 3 * al + be] += 0.5 * w
 
 
 # ---------------------------------------------------------------------------- the integrator
@@ -897,9 +873,9 @@ class ImplicitIntegrator:
         displaced_pairs(u, 0.5 * self.dt, vjump, self.cstart, self.cj, self.cn, self.ch, self.ck,
                         RADIUS, eng.config.model.solvent_viscosity, p[pairmod.P_XI_IN], self.dn[0], self.dres[0])
         # the affine part (jump, −hΓ·n) of the lubrication at x* instead of x
-        midpoint_difference(self.zero6, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres, self.dn[0],
-                            self.dres[0], RADIUS, eng.rate, vjump, False, False, self.f_drift, self._vir9,
-                            self._part9)
+        lubrication_difference(self.zero6, self.cstart, self.cj, self.cn, self.ch, self.ck, self.dn[0], self.dres[0],
+                               self.cn, self.cres, RADIUS, eng.rate, vjump, False, False, self.f_drift, self._vir9,
+                               self._part9)
         rhs2 += self.f_drift
         # relative to the corrector's own initial residual: what it must resolve is the midpoint's change to the
         # predictor's velocities, the drift; to ‖F‖ instead (7.7 instead of 10.3 iterations frictionless at γ̇ = 1)
@@ -912,34 +888,32 @@ class ImplicitIntegrator:
     def _add_midpoint_virial(self, state, want_particle):
         """Book the lubrication law at x* minus that at x, at U^{n+1} — the part of the applied lubrication force
         that the force evaluation at x (on sample steps) does not see — under lubrication."""
-        eng = self.engine
-        from .engine import RADIUS
-
-        vir = np.zeros(9)
-        part = np.zeros((state.n, 9)) if want_particle else np.zeros((1, 9))
         self.u[:, :3] = state.velocities
         self.u[:, 3:] = state.omegas
-        midpoint_difference(self.u, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres, self.dn[0],
-                            self.dres[0], RADIUS, eng.rate, eng.rate * state.box.lz, True, want_particle,
-                            self.f_drift, vir, part)
-        eng.last_virial[pairmod.F_LUB] += vir.reshape(3, 3)
-        if want_particle:
-            eng.last_particle_virial[:, pairmod.F_LUB] += part.reshape(state.n, 3, 3)
+        rate = self.engine.rate
+        self._book_lubrication_difference(state, self.u, 0, self.cn, self.cres, rate, rate * state.box.lz, 1.0,
+                                          want_particle)
 
     def _add_drift_virial(self, state, want_particle):
         """Book the drift force's pair virial under lubrication: it is the mean force of the Brownian motion against
         the configuration dependence of the lubrication resistance, and it is not zero-mean, so keeping it out of
         the Brownian law leaves that law zero-mean (``viscosity_nonbrownian`` stays unbiased)."""
+        self._book_lubrication_difference(state, self.v_rfd, 0, self.dn[1], self.dres[1], 0.0, 0.0,
+                                          self.engine.kT / RFD_DELTA, want_particle)
+
+    def _book_lubrication_difference(self, state, u, table, pn0, res0, rate, vjump, scale, want_particle):
+        """Add ``scale`` × the pair virial of :func:`lubrication_difference` (table ``dn[table]`` minus (pn0, res0))
+        to the lubrication law of the engine's last virial (and per-particle virial)."""
         eng = self.engine
         from .engine import RADIUS
 
         vir = np.zeros(9)
         part = np.zeros((state.n, 9)) if want_particle else np.zeros((1, 9))
-        drift_virial(self.v_rfd, self.cstart, self.cj, self.cn, self.ch, RADIUS, eng.kT / RFD_DELTA, self.dn[0],
-                     self.dres[0], self.dn[1], self.dres[1], want_particle, vir, part)
-        eng.last_virial[pairmod.F_LUB] += vir.reshape(3, 3)
+        lubrication_difference(u, self.cstart, self.cj, self.cn, self.ch, self.ck, self.dn[table], self.dres[table],
+                               pn0, res0, RADIUS, rate, vjump, True, want_particle, self.f_drift, vir, part)
+        eng.last_virial[pairmod.F_LUB] += scale * vir.reshape(3, 3)
         if want_particle:
-            eng.last_particle_virial[:, pairmod.F_LUB] += part.reshape(state.n, 3, 3)
+            eng.last_particle_virial[:, pairmod.F_LUB] += scale * part.reshape(state.n, 3, 3)
 
     def _exact_kT_virial(self, state, want_particle):
         """Move the virial of the pair part of R w from the lubrication into the Brownian law (see docstring).
