@@ -67,6 +67,7 @@ class LayerBondOrder(Compute):
     psi6_coarse = Result("ψ6 averaged over the particle and its first-shell layer-mates.")
     psi4_coarse = Result("ψ4 averaged over the particle and its first-shell layer-mates.")
     shell_count = Result("Number of layer-mates with r_xy < r_cut (the in-layer coordination).")
+    shell_pairs = Result("The first-shell layer-mate pairs (a PairList, both directions): the coarse-graining shell.")
     z = Result("Centres of the ψ(z) slices.")
     psi6_z = Result("ψ6(z): mean over |z_i − z| ≤ slice_half_width.")
     psi4_z = Result("ψ4(z): mean over |z_i − z| ≤ slice_half_width.")
@@ -129,6 +130,7 @@ class LayerBondOrder(Compute):
         self.psi6_coarse = (psi6 + np.bincount(shell.i, weights=psi6[shell.j], minlength=n)) / cnt
         self.psi4_coarse = (psi4 + np.bincount(shell.i, weights=psi4[shell.j], minlength=n)) / cnt
         self.shell_count = cnt.astype(np.int64) - 1
+        self.shell_pairs = shell
         lz = frame.box.lz
         nz = max(1, int(round(lz / self.z_step)))
         self.z = (np.arange(nz) + 0.5) * lz / nz

@@ -81,6 +81,28 @@ def _bfs_windings(n, indptr, nbr, koff):
     return label, u, wind_c[:nw], wind_w[:nw]
 
 
+def periodic_clusters(frame, pairs: np.ndarray):
+    """Connected components of the graph with edges ``pairs`` (M, 2) under the frame's periodic and Lees–Edwards
+    images: (label per particle, image u per particle, cluster of each nonzero winding, the winding vectors)."""
+    n = frame.n
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    k = image_offsets(frame, pairs)[1] if len(pairs) else np.zeros((0, 3), dtype=np.int64)
+    # directed edges both ways, in CSR order
+    src = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    kk = np.concatenate([k, -k])
+    order = np.argsort(src, kind="stable")
+    src, dst, kk = src[order], dst[order], kk[order]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+    label, u, wc, ww = _bfs_windings(n, indptr, dst.astype(np.int64), np.ascontiguousarray(kk))
+    # the BFS partition must be scipy's
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    ncomp, _ = connected_components(g, directed=False)
+    assert ncomp == (label.max() + 1 if n else 0)
+    return label, u, wc, ww
+
+
 class ContactNetwork(Compute):
     """Clusters of the contact graph and their percolation (see module docstring).
 
@@ -119,20 +141,8 @@ class ContactNetwork(Compute):
         contacts = np.asarray(contacts, dtype=np.int64).reshape(-1, 2)
         contacts = contacts[contacts[:, 0] != contacts[:, 1]]
         self.pairs = contacts
-        _, k = image_offsets(frame, contacts) if len(contacts) else (None, np.zeros((0, 3), dtype=np.int64))
-        # directed edges both ways
-        src = np.concatenate([contacts[:, 0], contacts[:, 1]])
-        dst = np.concatenate([contacts[:, 1], contacts[:, 0]])
-        kk = np.concatenate([k, -k])
-        order = np.argsort(src, kind="stable")
-        src, dst, kk = src[order], dst[order], kk[order]
-        indptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
-        label, u, wc, ww = _bfs_windings(n, indptr, dst.astype(np.int64), np.ascontiguousarray(kk))
-        # check against scipy's components (same partition)
-        g = coo_matrix((np.ones(len(contacts)), (contacts[:, 0], contacts[:, 1])), shape=(n, n))
-        ncomp, lab_sp = connected_components(g, directed=False)
-        assert ncomp == label.max() + 1
+        label, u, wc, ww = periodic_clusters(frame, contacts)
+        ncomp = int(label.max()) + 1 if n else 0
         self.labels = label
         self.images = u
         sizes = np.bincount(label, minlength=ncomp)

@@ -7,10 +7,12 @@ analysis class to frames ``start:stop:stride`` with a progress bar, and writes i
 
 - ``summary.json``: parameters, per-frame scalars (step, strain, ordered_fraction, mean_psi6, mean_psi4,
   mean_q4, mean_q6, layered, layer_spacing, n_layers, layer_contrast, crystallinity and the top Bragg peak (frames up to
-  ``STRUCTURE_FACTOR_MAX_N`` particles: the cost grows as N²), mean_local_phi, high_stress_fraction,
-  stress quantile threshold, contact-network numbers), and the rheology of ``thermo.csv`` when present;
+  ``STRUCTURE_FACTOR_MAX_N`` particles: the cost grows as N²), the hexagonal and square domains (:mod:`.domains`:
+  fraction, count, largest and its share of a layer, span, elongation, angle to the flow), mean_local_phi and the
+  modes of the local φ distribution, high_stress_fraction, the stress quantile threshold and the local φ modes of the
+  particles above it, contact-network numbers), and the rheology of ``thermo.csv`` when present;
 - ``particles.npz``: per particle of the last analysed frame (psi6, psi4, psi6_coarse, psi4_coarse, q4, q6,
-  w4hat, w6hat, local_phi, sigma_xz and its parts when present, cluster label with contacts, positions);
+  w4hat, w6hat, local_phi, hex_domain and square_domain labels (−1: none), sigma_xz and its parts when present, cluster label with contacts, positions);
 - ``rho_z.csv``, ``psi6_z.csv``, ``gr_xy.csv``, ``gr3d.csv``: profiles of the last frame, with the mean over
   the analysed frames beside it.
 """
@@ -28,7 +30,9 @@ from .bond_order import LayerBondOrder
 from .contacts import ContactNetwork
 from .density import DensityProfile
 from .frame import missing_notes, resolve_trajectory, run_has_friction
-from .local_density import LocalVolumeFraction
+from .domains import KINDS as DOMAIN_KINDS
+from .domains import LayerDomains
+from .local_density import LocalVolumeFraction, histogram_modes
 from .pair_correlation import RDF3D, InLayerRDF
 from .rheology import Rheology
 from .steinhardt import SteinhardtOrder
@@ -64,7 +68,7 @@ STRUCTURE_FACTOR_MAX_N = 20000  # S(k) over the first-peak shell: ≈ 0.3 s at N
 
 def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5.0, local_radius=5.0,
                   stress_threshold=15000.0, stress_quantile=0.99, contacts=True, steinhardt=True, rdf3d=True,
-                  gr_xy=True):
+                  gr_xy=True, domains=True):
     """All observables of one frame: returns (scalars dict, objects dict)."""
     box = frame.box
     half = 0.5 * min(box.lx, box.ly, box.lz)
@@ -97,6 +101,12 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         "mean_local_phi": float(lp.local_phi.mean()), "std_local_phi": float(lp.local_phi.std()),
         "local_phi_radius": lp.radius,  # 5 d unless the box is smaller than 10 d
     }
+    if domains:
+        objs["domains"] = LayerDomains(layer_tolerance=layer_tolerance).compute(
+            frame, order=o, layer_spacing=d.layer_spacing if d.layered else None)
+        for kind in DOMAIN_KINDS:
+            s.update(objs["domains"].summary(kind))
+    s["local_phi_modes"] = [list(m) for m in histogram_modes(lp.local_phi)]
     if "steinhardt" in objs:
         s["mean_q4"] = objs["steinhardt"].mean_q4
         s["mean_q6"] = objs["steinhardt"].mean_q6
@@ -111,7 +121,8 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         st = objs["stress"]
         s.update(high_stress_fraction=st.high_fraction, stress_threshold=st.threshold,
                  stress_quantile=st.quantile, stress_quantile_threshold=st.quantile_threshold,
-                 mean_phi_high_stress=st.mean_phi_high, mean_sigma_xz=float(st.sigma_xz.mean()))
+                 mean_phi_high_stress=st.mean_phi_high, mean_sigma_xz=float(st.sigma_xz.mean()),
+                 high_stress_phi_modes=[list(m) for m in histogram_modes(lp.local_phi[st.high_stress_quantile])])
     if "contacts" in objs:
         c = objs["contacts"]
         s.update(n_contacts=c.n_contacts, mean_coordination=c.mean_coordination, n_clusters=c.n_clusters,
@@ -185,6 +196,8 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
                   psi4_coarse=o.psi4_coarse, local_phi=lp.local_phi, n_local=lp.n_local,
                   layer_coordination=o.shell_count, step=np.array(frame.step), strain=np.array(frame.strain),
                   box=np.array(frame.box.gsd_box()))
+    if "domains" in objs:
+        arrays.update({f"{kind}_domain": objs["domains"].labels[kind] for kind in DOMAIN_KINDS})
     if st is not None:
         arrays.update(q4=st.q4, q6=st.q6, w4hat=st.w4hat, w6hat=st.w6hat)
     if frame.stress is not None:

@@ -5,11 +5,18 @@
 N_l^i the number of particle centres within |d_ij| < R of particle i under the Lees–Edwards minimum image,
 the particle itself included (the paper: "the number of particles within 5 particle diameters"). For a uniform
 suspension ⟨φ_l⟩ → φ = N V_p / V.
+
+Modes of the distribution (:func:`histogram_modes`): the peaks of the φ_l histogram (bin 0.005) smoothed with a
+Gaussian of width ``smooth`` (0.01), found with ``scipy.signal.find_peaks`` and kept when their prominence is at
+least ``min_prominence`` (0.1) of the highest peak. The paper's ordered state is bimodal, peaks ≈ 0.58 (hexagonal
+domains) and ≈ 0.49 (defects); at φ = 0.54 a liquid of 10^5 particles has one peak of std ≈ 0.006 at R = 5 d.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.signal import find_peaks
 
 from .base import Compute, Result
 from .neighbors import sphere_counts
@@ -42,3 +49,24 @@ class LocalVolumeFraction(Compute):
         """(counts or pdf, edges) of φ_l over all particles or ``mask``."""
         values = self.local_phi if mask is None else self.local_phi[mask]
         return np.histogram(values, bins=self.bins, density=density and len(values) > 0)
+
+
+def histogram_modes(values, bins=None, smooth: float = 0.01, min_prominence: float = 0.1) -> list[tuple[float, float]]:
+    """Modes of a distribution: [(position, height relative to the highest), ...], highest first (see the module
+    docstring); an empty list for no values."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 0:
+        return []
+    edges = np.linspace(0.3, 0.8, 101) if bins is None else np.asarray(bins, dtype=float)
+    counts, edges = np.histogram(values, bins=edges)
+    width = edges[1] - edges[0]
+    smoothed = gaussian_filter1d(counts.astype(np.float64), smooth / width, mode="constant") if smooth else counts
+    top = smoothed.max()
+    if top <= 0:
+        return []
+    # pad with zeros so a peak at the edge of the range is still a peak
+    peaks, _ = find_peaks(np.r_[0.0, smoothed, 0.0], prominence=min_prominence * top)
+    peaks = peaks - 1
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    order = np.argsort(-smoothed[peaks])
+    return [(float(centres[p]), float(smoothed[p] / top)) for p in peaks[order]]
