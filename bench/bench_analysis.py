@@ -20,7 +20,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "src"))
 import numpy as np  # noqa: E402
 
 from densesusp.analysis import (ContactNetwork, DensityProfile, InLayerRDF, LayerBondOrder,  # noqa: E402
-                                LocalVolumeFraction, RDF3D, SteinhardtOrder, StressLocalisation)
+                                LayerDomains, LocalVolumeFraction, RDF3D, SteinhardtOrder, StressLocalisation)
 from densesusp.analysis.testing import dense_sheared_frame  # noqa: E402
 
 
@@ -45,6 +45,11 @@ def run_all(frame, timings=None):
         results[name] = fn()
         if timings is not None:
             timings[name] = timings.get(name, 0.0) + time.perf_counter() - t
+    t = time.perf_counter()
+    LayerDomains().compute(frame, order=results["psi6/psi4 (nearest 6/4) + coarse + psi6(z)"])
+    if timings is not None:
+        timings["hex and square domains (reusing psi)"] = timings.get("hex and square domains (reusing psi)", 0.0) + \
+            time.perf_counter() - t
     t = time.perf_counter()
     StressLocalisation().compute(frame, local_phi=results["local phi (R = 5)"].local_phi)
     if timings is not None:

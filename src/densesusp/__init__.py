@@ -50,6 +50,7 @@ _EXPORTS = {
     "StressLocalisation": ("densesusp.analysis.stress", "StressLocalisation"),
     "TimeAveragedStress": ("densesusp.analysis.stress", "TimeAveragedStress"),
     "ContactNetwork": ("densesusp.analysis.contacts", "ContactNetwork"),
+    "LayerDomains": ("densesusp.analysis.domains", "LayerDomains"),
     "Rheology": ("densesusp.analysis.rheology", "Rheology"),
     "read_thermo": ("densesusp.io.thermo", "read_thermo"),
     "DensesuspError": ("densesusp.errors", "DensesuspError"),

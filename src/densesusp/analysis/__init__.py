@@ -12,8 +12,9 @@ from importlib import import_module
 
 _WHERE = {
     "Compute": "base", "TrajectoryAnalysis": "base", "as_frame": "base",
-    "LayerBondOrder": "bond_order", "ContactNetwork": "contacts", "DensityProfile": "density",
+    "LayerBondOrder": "bond_order", "ContactNetwork": "contacts", "LayerDomains": "domains", "DensityProfile": "density",
     "Frame": "frame", "frame_from_gsd": "frame", "read_frames": "frame", "LocalVolumeFraction": "local_density",
+    "histogram_modes": "local_density",
     "RDF3D": "pair_correlation", "InLayerRDF": "pair_correlation", "Rheology": "rheology",
     "block_average": "rheology", "read_thermo": "rheology", "steady_state_start": "rheology",
     "SteinhardtOrder": "steinhardt", "StressLocalisation": "stress", "TimeAveragedStress": "stress",
@@ -39,6 +40,6 @@ def analyze(*args, **kwargs):
 __all__ = [
     "Compute", "TrajectoryAnalysis", "as_frame", "Frame", "frame_from_gsd", "read_frames", "DensityProfile", "InLayerRDF", "RDF3D", "LayerBondOrder",
     "LocalVolumeFraction", "StructureFactor", "StressLocalisation", "TimeAveragedStress", "ContactNetwork",
-    "SteinhardtOrder",
+    "SteinhardtOrder", "LayerDomains", "histogram_modes",
     "STEINHARDT_REFERENCE", "Rheology", "read_thermo", "block_average", "steady_state_start", "analyze",
 ]
