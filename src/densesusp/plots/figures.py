@@ -14,7 +14,8 @@ import numpy as np
 
 from ..analysis.bond_order import LayerBondOrder
 from ..analysis.density import DensityProfile
-from ..analysis.local_density import LocalVolumeFraction
+from ..analysis.domains import LayerDomains
+from ..analysis.local_density import LocalVolumeFraction, histogram_modes
 from ..analysis.pair_correlation import InLayerRDF
 from ..analysis.steinhardt import REFERENCE as STEINHARDT_REFERENCE
 from ..analysis.steinhardt import SteinhardtOrder
@@ -130,23 +131,37 @@ def _discs(ax, xy, values, cmap, vmin, vmax, diameter=1.0):
 
 
 def layer_snapshots(frame, out: Path | None) -> Path:
-    """The densest layer seen from above (x–y), coloured by ψ6 and by ψ4 (square-lattice defect chains); the
-    particles are drawn to scale (discs of diameter d)."""
+    """The densest layer seen from above (x–y), coloured by ψ6, by ψ4 (square-lattice defect chains) and by the
+    domains of :class:`~densesusp.analysis.domains.LayerDomains` (hexagonal, square, neither); the particles are
+    drawn to scale (discs of diameter d)."""
+    from matplotlib.colors import ListedColormap
+
     plt = _plt()
     o = LayerBondOrder().compute(frame)
+    dom = LayerDomains().compute(frame, order=o)
     sel, z0 = _densest_layer(frame)
     pos = frame.positions[sel]
     box = frame.box
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5.2), constrained_layout=True)
-    for ax, values, name in ((axes[0], o.psi6[sel], "ψ6"), (axes[1], o.psi4[sel], "ψ4")):
-        col = _discs(ax, pos[:, :2], values, "coolwarm", 0, 1)
+    kind = np.where(dom.labels["hex"][sel] >= 0, 1.0, np.where(dom.labels["square"][sel] >= 0, 2.0, 0.0))
+    n_hex, n_sq = (len(np.unique(dom.labels[k][sel][dom.labels[k][sel] >= 0])) for k in ("hex", "square"))
+    fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
+    panels = ((axes[0], o.psi6[sel], "ψ6", "coolwarm", 1.0), (axes[1], o.psi4[sel], "ψ4", "coolwarm", 1.0),
+              (axes[2], kind, f"domains: {n_hex} hexagonal, {n_sq} square",
+               ListedColormap(["0.8", "tab:blue", "tab:red"]), 2.0))
+    for ax, values, name, cmap, vmax in panels:
+        col = _discs(ax, pos[:, :2], values, cmap, 0, vmax)
         ax.set_xlim(-0.5, box.lx + 0.5)
         ax.set_ylim(-0.5, box.ly + 0.5)
         ax.set_aspect("equal")
         ax.set_xlabel("x / d (flow)")
         ax.set_ylabel("y / d (vorticity)")
-        ax.set_title(f"{name}, layer |z − {z0:.1f}| < 0.45 d, γ = {frame.strain:.2f}")
-        fig.colorbar(col, ax=ax, shrink=0.8, label=name)
+        where = f", layer |z − {z0:.1f}| < 0.45 d" if vmax == 1.0 else ""
+        ax.set_title(f"{name}{where}, γ = {frame.strain:.2f}", fontsize=9)
+        if vmax == 1.0:
+            fig.colorbar(col, ax=ax, shrink=0.8, label=name)
+        else:
+            bar = fig.colorbar(col, ax=ax, shrink=0.8, ticks=[1 / 3, 1, 5 / 3])
+            bar.ax.set_yticklabels(["neither", "ψ̄6 > 0.6", "ψ̄4 > 0.3, > ψ̄6"])
     return _save(fig, out)
 
 
@@ -228,7 +243,11 @@ def stress_localisation(frame, out: Path) -> Path | None:
     bins = np.linspace(lp.local_phi.min(), lp.local_phi.max(), 30)
     a1.hist(lp.local_phi, bins=bins, density=True, alpha=0.6, label="all")
     a1.hist(lp.local_phi[high], bins=bins, density=True, alpha=0.6, label=f"high stress ({high.mean():.1%})")
-    a1.set_xlabel("local φ")
+    for phi, _ in histogram_modes(lp.local_phi):
+        a1.axvline(phi, color="C0", ls=":", lw=1)
+        a1.annotate(f" {phi:.3f}", (phi, 0.97), xycoords=("data", "axes fraction"), ha="left", va="top",
+                    fontsize=8, color="C0")
+    a1.set_xlabel("local φ (dotted: the modes)")
     a1.set_ylabel("probability density")
     a1.legend(frameon=False)
     a2.hist(st.sigma_xz, bins=80, log=True, color="C2")
