@@ -98,6 +98,13 @@ def summary_line(summary: dict) -> str:
                   f"{last.get('layer_noise_contrast', float('nan')):.2f})")
     line = (f"analysed {len(summary['frames'])} frame(s); last: strain {last['strain']:.4g}, "
             f"ordered fraction {last['ordered_fraction']:.3f}, <psi6> {last['mean_psi6']:.3f}, {layers}")
+    modes = last.get("local_phi_modes") or []
+    if modes:
+        line += "; local phi mode" + ("s " if len(modes) > 1 else " ") + " / ".join(f"{m[0]:.3f}" for m in modes)
+    if "square_domains" in last:
+        line += (f"; {last['square_domains']} square domain(s), the largest "
+                 f"{last['largest_square_domain_layer_fraction']:.2f} of a layer, "
+                 f"{last['square_domains_spanning']} spanning")
     eta = summary.get("rheology", {}).get("stats", {}).get("viscosity")
     if eta and eta.get("mean") is not None:  # eta_r = 1 + sigma_xz/(eta0 rate): the solvent's 1 included
         lo, hi = summary["rheology"]["strain_window"]
