@@ -25,6 +25,7 @@ PAPER = {
     "local φ (R = 5 d): mean ± std; modes (relative height)": "bimodal: 0.58 and 0.49",
     "σ^i_xz: mean; 99th percentile; fraction > 15,000": "top 1 % above 15,000",
     "local φ of the top 1 %: mean; modes": "one peak at 0.49",
+    "top 1 % in hexagonal / square domains (all particles)": "in the defects",
     "contacts: coordination; largest cluster; percolates": "with friction: spanning network, 35 % > σ_t",
 }
 
@@ -61,7 +62,11 @@ def column(s: dict) -> dict:
         rows["σ^i_xz: mean; 99th percentile; fraction > 15,000"] = (
             f"{s['mean_sigma_xz']:.0f}; {s['stress_quantile_threshold']:.0f}; {s['high_stress_fraction']:.2g}")
         rows["local φ of the top 1 %: mean; modes"] = (
-            f"{_f(s.get('mean_phi_high_stress'))}; {_modes(s.get('high_stress_phi_modes'))}")
+            f"{_f(s.get('mean_phi_high_stress_quantile'))}; {_modes(s.get('high_stress_phi_modes'))}")
+        if "high_stress_in_hex_domains" in s:
+            rows["top 1 % in hexagonal / square domains (all particles)"] = (
+                f"{s['high_stress_in_hex_domains']:.2f} / {s['high_stress_in_square_domains']:.2f} "
+                f"({s['hex_domain_fraction']:.2f} / {s['square_domain_fraction']:.2f})")
     if "n_contacts" in s:
         rows["contacts: coordination; largest cluster; percolates"] = (
             f"{s['mean_coordination']:.2f}; {s['largest_cluster_fraction']:.3f}; "

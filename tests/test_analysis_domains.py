@@ -94,3 +94,17 @@ def test_analyze_frame_reports_domains_and_modes():
     assert s["hex_domains"] == 12 and s["square_domains"] == 0
     assert s["largest_hex_domain_layer_fraction"] == pytest.approx(1.0, abs=0.02)
     assert len(s["local_phi_modes"]) == 1
+
+
+@pytest.mark.parametrize("where, inside", [(0, 0.0), (40, 1.0)])
+def test_the_top_stress_particles_are_placed_in_their_domains(where, inside):
+    """The one particle above the 99th percentile is a corner of the strip (not square) or in its middle."""
+    frame = _strip(16, 5, (40.0, 40.0, 10.0))
+    stress = np.zeros((frame.n, 9))
+    stress[:, 2] = np.arange(frame.n) * 1e-3
+    stress[where, 2] = 1e4
+    frame.stress = stress
+    s, _ = analyze_frame(frame, steinhardt=False, rdf3d=False, gr_xy=False)
+    assert s["high_stress_in_square_domains"] == inside
+    assert s["high_stress_in_hex_domains"] == 0.0
+    assert s["mean_phi_high_stress_quantile"] > 0

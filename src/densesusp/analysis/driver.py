@@ -122,7 +122,12 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         s.update(high_stress_fraction=st.high_fraction, stress_threshold=st.threshold,
                  stress_quantile=st.quantile, stress_quantile_threshold=st.quantile_threshold,
                  mean_phi_high_stress=st.mean_phi_high, mean_sigma_xz=float(st.sigma_xz.mean()),
-                 high_stress_phi_modes=[list(m) for m in histogram_modes(lp.local_phi[st.high_stress_quantile])])
+                 high_stress_phi_modes=[list(m) for m in histogram_modes(lp.local_phi[st.high_stress_quantile])],
+                 mean_phi_high_stress_quantile=st.mean_phi_high_quantile)
+        if "domains" in objs:  # where the top particles sit: in hexagonal or square domains, against everyone
+            for kind in DOMAIN_KINDS:
+                member = objs["domains"].labels[kind] >= 0
+                s[f"high_stress_in_{kind}_domains"] = float(member[st.high_stress_quantile].mean())
     if "contacts" in objs:
         c = objs["contacts"]
         s.update(n_contacts=c.n_contacts, mean_coordination=c.mean_coordination, n_clusters=c.n_clusters,

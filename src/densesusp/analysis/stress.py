@@ -97,6 +97,12 @@ class StressLocalisation(Compute):
         phi, high = self.local_phi, self.high_stress
         return float(np.mean(phi[high])) if phi is not None and high.any() else float("nan")
 
+    @computed
+    def mean_phi_high_quantile(self) -> float:
+        """Mean φ_l of the particles above the quantile (the portable selection)."""
+        phi, high = self.local_phi, self.high_stress_quantile
+        return float(np.mean(phi[high])) if phi is not None and high.any() else float("nan")
+
 
 class TimeAveragedStress:
     """Running mean of σ^i_xz over frames (same particles in every frame)."""
