@@ -23,6 +23,7 @@ PAPER = {
     "square domains: fraction; count; largest (share of a layer); spanning": "chains that do not span a layer",
     "square domains: elongation; angle to x (alignment)": "elongated, along the flow",
     "local φ (R = 5 d): mean ± std; modes (relative height)": "bimodal: 0.58 and 0.49",
+    "local φ: 1st–99th percentile; mean in hexagonal / square domains": "ordered ≈ 0.58, defects ≈ 0.49",
     "σ^i_xz: mean; 99th percentile; fraction > 15,000": "top 1 % above 15,000",
     "local φ of the top 1 %: mean; modes": "one peak at 0.49",
     "top 1 % in hexagonal / square domains (all particles)": "in the defects",
@@ -58,6 +59,10 @@ def column(s: dict) -> dict:
             f"({_f(s['square_domain_alignment'], '.2f')})")
     rows["local φ (R = 5 d): mean ± std; modes (relative height)"] = (
         f"{s['mean_local_phi']:.3f} ± {s['std_local_phi']:.3f}; {_modes(s.get('local_phi_modes'))}")
+    if "local_phi_in_hex_domains" in s:
+        lo, hi = s["local_phi_percentiles_1_99"]
+        rows["local φ: 1st–99th percentile; mean in hexagonal / square domains"] = (
+            f"{lo:.3f}–{hi:.3f}; {_f(s['local_phi_in_hex_domains'])} / {_f(s['local_phi_in_square_domains'])}")
     if "stress_quantile_threshold" in s:
         rows["σ^i_xz: mean; 99th percentile; fraction > 15,000"] = (
             f"{s['mean_sigma_xz']:.0f}; {s['stress_quantile_threshold']:.0f}; {s['high_stress_fraction']:.2g}")

@@ -94,6 +94,10 @@ def test_analyze_frame_reports_domains_and_modes():
     assert s["hex_domains"] == 12 and s["square_domains"] == 0
     assert s["largest_hex_domain_layer_fraction"] == pytest.approx(1.0, abs=0.02)
     assert len(s["local_phi_modes"]) == 1
+    # every particle of the perfect lattice is in a hexagonal domain, none in a square one
+    lo, hi = s["local_phi_percentiles_1_99"]
+    assert s["local_phi_in_hex_domains"] == pytest.approx(s["mean_local_phi"], abs=1e-12)
+    assert lo <= s["local_phi_in_hex_domains"] <= hi and s["local_phi_in_square_domains"] is None
 
 
 @pytest.mark.parametrize("where, inside", [(0, 0.0), (40, 1.0)])

@@ -106,7 +106,10 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
             frame, order=o, layer_spacing=d.layer_spacing if d.layered else None)
         for kind in DOMAIN_KINDS:
             s.update(objs["domains"].summary(kind))
+            member = objs["domains"].labels[kind] >= 0  # is the order denser? (the paper: 0.58 ordered, 0.49 defects)
+            s[f"local_phi_in_{kind}_domains"] = float(lp.local_phi[member].mean()) if member.any() else None
     s["local_phi_modes"] = [list(m) for m in histogram_modes(lp.local_phi)]
+    s["local_phi_percentiles_1_99"] = [float(v) for v in np.percentile(lp.local_phi, [1, 99])]
     if "steinhardt" in objs:
         s["mean_q4"] = objs["steinhardt"].mean_q4
         s["mean_q6"] = objs["steinhardt"].mean_q6
