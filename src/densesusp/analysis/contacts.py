@@ -103,6 +103,14 @@ def periodic_clusters(frame, pairs: np.ndarray):
     return label, u, wc, ww
 
 
+def winding_directions(n_clusters: int, wind_cluster: np.ndarray, windings: np.ndarray) -> np.ndarray:
+    """(n_clusters, 3) bool: the cluster has a cycle winding along a1 (x), a2 (y), a3 (z)."""
+    dirs = np.zeros((n_clusters, 3), dtype=bool)
+    if len(wind_cluster):
+        np.logical_or.at(dirs, wind_cluster, windings != 0)
+    return dirs
+
+
 class ContactNetwork(Compute):
     """Clusters of the contact graph and their percolation (see module docstring).
 
@@ -148,10 +156,7 @@ class ContactNetwork(Compute):
         sizes = np.bincount(label, minlength=ncomp)
         self.cluster_sizes = sizes
         self.coordination = np.bincount(contacts.ravel(), minlength=n)
-        dirs = np.zeros((ncomp, 3), dtype=bool)
-        if len(wc):
-            np.logical_or.at(dirs, wc, ww != 0)
-        self.cluster_directions = dirs
+        self.cluster_directions = winding_directions(ncomp, wc, ww)
         self.windings = (wc, ww)
         self.largest_cluster = int(np.argmax(sizes)) if n else -1
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from .base import Compute, Result, as_frame
 from .bond_order import LayerBondOrder
-from .contacts import periodic_clusters
+from .contacts import periodic_clusters, winding_directions
 
 KINDS = ("hex", "square")
 
@@ -100,9 +100,7 @@ class LayerDomains(Compute):
             new_id = -np.ones(len(counts), dtype=np.int64)
             new_id[ids] = np.arange(len(ids))
             lab = np.where(lab >= 0, new_id[np.maximum(lab, 0)], -1)
-            winds = np.zeros((len(counts), 3), dtype=bool)
-            if len(wc):
-                np.logical_or.at(winds, wc, ww != 0)
+            winds = winding_directions(len(counts), wc, ww)
             labels[kind], sizes[kind], spans[kind] = lab, counts[ids], winds[ids]
             length[kind], width[kind], angle[kind] = self._shapes(frame, lab, u, len(ids), winds[ids].any(axis=1))
         self.labels, self.sizes, self.spans = labels, sizes, spans
