@@ -21,6 +21,9 @@ from scipy.signal import find_peaks
 from .base import Compute, Result
 from .neighbors import sphere_counts
 
+PHI_BINS = np.linspace(0.3, 0.8, 101)  # the φ_l histogram edges everywhere (bin 0.005)
+PHI_BINS.flags.writeable = False  # shared by every instance
+
 
 class LocalVolumeFraction(Compute):
     """φ_l per particle (see module docstring).
@@ -37,7 +40,7 @@ class LocalVolumeFraction(Compute):
 
     def __init__(self, radius: float = 5.0, bins=None):
         self.radius = float(radius)
-        self.bins = np.linspace(0.3, 0.8, 101) if bins is None else np.asarray(bins, dtype=float)
+        self.bins = PHI_BINS if bins is None else np.asarray(bins, dtype=float)
 
     def _compute(self, frame) -> None:
         counts = sphere_counts(frame, self.radius) + 1  # self included
@@ -57,7 +60,7 @@ def histogram_modes(values, bins=None, smooth: float = 0.01, min_prominence: flo
     values = np.asarray(values, dtype=np.float64)
     if values.size == 0:
         return []
-    edges = np.linspace(0.3, 0.8, 101) if bins is None else np.asarray(bins, dtype=float)
+    edges = PHI_BINS if bins is None else np.asarray(bins, dtype=float)
     counts, edges = np.histogram(values, bins=edges)
     width = edges[1] - edges[0]
     smoothed = gaussian_filter1d(counts.astype(np.float64), smooth / width, mode="constant") if smooth else counts

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Compute, Result, as_frame, computed
+from .local_density import PHI_BINS
 
 
 class StressLocalisation(Compute):
@@ -36,7 +37,7 @@ class StressLocalisation(Compute):
         self.threshold = float(threshold)
         self.quantile = float(quantile)
         self.stress_bins = stress_bins
-        self.phi_bins = np.linspace(0.3, 0.8, 101) if phi_bins is None else np.asarray(phi_bins, dtype=float)
+        self.phi_bins = PHI_BINS if phi_bins is None else np.asarray(phi_bins, dtype=float)
 
     sigma_xz = Result("σ^i_xz per particle (stress × volume).")
     high_stress = Result("Mask σ^i_xz > threshold.")
@@ -92,16 +93,18 @@ class StressLocalisation(Compute):
     def phi_histogram_high_quantile(self) -> np.ndarray:
         return self._phi_hist(self.high_stress_quantile)
 
+    def _mean_phi(self, mask) -> float:
+        phi = self.local_phi
+        return float(np.mean(phi[mask])) if phi is not None and mask.any() else float("nan")
+
     @computed
     def mean_phi_high(self) -> float:
-        phi, high = self.local_phi, self.high_stress
-        return float(np.mean(phi[high])) if phi is not None and high.any() else float("nan")
+        return self._mean_phi(self.high_stress)
 
     @computed
     def mean_phi_high_quantile(self) -> float:
         """Mean φ_l of the particles above the quantile (the portable selection)."""
-        phi, high = self.local_phi, self.high_stress_quantile
-        return float(np.mean(phi[high])) if phi is not None and high.any() else float("nan")
+        return self._mean_phi(self.high_stress_quantile)
 
 
 class TimeAveragedStress:
