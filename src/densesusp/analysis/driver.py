@@ -104,9 +104,10 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
     if domains:
         objs["domains"] = LayerDomains(layer_tolerance=layer_tolerance).compute(
             frame, order=o, layer_spacing=d.layer_spacing if d.layered else None)
-        for kind in DOMAIN_KINDS:
+        in_domain = {kind: objs["domains"].labels[kind] >= 0 for kind in DOMAIN_KINDS}
+        for kind, member in in_domain.items():
             s.update(objs["domains"].summary(kind))
-            member = objs["domains"].labels[kind] >= 0  # is the order denser? (the paper: 0.58 ordered, 0.49 defects)
+            # is the order denser? (the paper: 0.58 ordered, 0.49 defects)
             s[f"local_phi_in_{kind}_domains"] = float(lp.local_phi[member].mean()) if member.any() else None
     s["local_phi_modes"] = [list(m) for m in histogram_modes(lp.local_phi)]
     s["local_phi_percentiles_1_99"] = [float(v) for v in np.percentile(lp.local_phi, [1, 99])]
@@ -128,8 +129,7 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
                  high_stress_phi_modes=[list(m) for m in histogram_modes(lp.local_phi[st.high_stress_quantile])],
                  mean_phi_high_stress_quantile=st.mean_phi_high_quantile)
         if "domains" in objs:  # where the top particles sit: in hexagonal or square domains, against everyone
-            for kind in DOMAIN_KINDS:
-                member = objs["domains"].labels[kind] >= 0
+            for kind, member in in_domain.items():
                 s[f"high_stress_in_{kind}_domains"] = float(member[st.high_stress_quantile].mean())
     if "contacts" in objs:
         c = objs["contacts"]

@@ -145,23 +145,26 @@ def layer_snapshots(frame, out: Path | None) -> Path:
     kind = np.where(dom.labels["hex"][sel] >= 0, 1.0, np.where(dom.labels["square"][sel] >= 0, 2.0, 0.0))
     n_hex, n_sq = (len(np.unique(dom.labels[k][sel][dom.labels[k][sel] >= 0])) for k in ("hex", "square"))
     fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
-    panels = ((axes[0], o.psi6[sel], "ψ6", "coolwarm", 1.0), (axes[1], o.psi4[sel], "ψ4", "coolwarm", 1.0),
-              (axes[2], kind, f"domains: {n_hex} hexagonal, {n_sq} square",
-               ListedColormap(["0.8", "tab:blue", "tab:red"]), 2.0))
-    for ax, values, name, cmap, vmax in panels:
+    layer = f", layer |z − {z0:.1f}| < 0.45 d"
+    # (axis, values, name, where, colour map, upper limit, colour-bar ticks and labels: None for a continuous bar)
+    panels = ((axes[0], o.psi6[sel], "ψ6", layer, "coolwarm", 1.0, None),
+              (axes[1], o.psi4[sel], "ψ4", layer, "coolwarm", 1.0, None),
+              (axes[2], kind, f"domains: {n_hex} hexagonal, {n_sq} square", "",
+               ListedColormap(["0.8", "tab:blue", "tab:red"]), 2.0,
+               ([1 / 3, 1, 5 / 3], ["neither", "ψ̄6 > 0.6", "ψ̄4 > 0.3, > ψ̄6"])))
+    for ax, values, name, where, cmap, vmax, categories in panels:
         col = _discs(ax, pos[:, :2], values, cmap, 0, vmax)
         ax.set_xlim(-0.5, box.lx + 0.5)
         ax.set_ylim(-0.5, box.ly + 0.5)
         ax.set_aspect("equal")
         ax.set_xlabel("x / d (flow)")
         ax.set_ylabel("y / d (vorticity)")
-        where = f", layer |z − {z0:.1f}| < 0.45 d" if vmax == 1.0 else ""
         ax.set_title(f"{name}{where}, γ = {frame.strain:.2f}", fontsize=9)
-        if vmax == 1.0:
+        if categories is None:
             fig.colorbar(col, ax=ax, shrink=0.8, label=name)
         else:
-            bar = fig.colorbar(col, ax=ax, shrink=0.8, ticks=[1 / 3, 1, 5 / 3])
-            bar.ax.set_yticklabels(["neither", "ψ̄6 > 0.6", "ψ̄4 > 0.3, > ψ̄6"])
+            bar = fig.colorbar(col, ax=ax, shrink=0.8, ticks=categories[0])
+            bar.ax.set_yticklabels(categories[1])
     return _save(fig, out)
 
 
