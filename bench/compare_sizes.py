@@ -3,9 +3,10 @@
     PYTHONPATH=src python bench/compare_sizes.py runs/r2048_g10 runs/paper_size --windows 0-10 10-20 20-40 40-60 \\
         --png docs/figures/viscosity_by_size.png
 
-For each run directory (thermo.csv): N, the strain reached, and η = σ_xz/(η0 γ̇) averaged over each strain window
-(weighted by the time each sample stands for, since the implicit step's Δt varies) with the standard error of 5 block
-means; a Markdown table for docs/validation.md. The figure overlays η(strain), smoothed over 0.5 strain units.
+For each run directory (thermo.csv): N, engine and integrator, the strain reached, and η = σ_xz/(η0 γ̇) averaged
+over each strain window (weighted by the time each sample stands for, since the implicit step's Δt varies) with the
+standard error of 5 block means; a Markdown table for docs/validation.md. The figure overlays η(strain), smoothed
+over 0.5 strain units.
 """
 
 from __future__ import annotations
@@ -35,20 +36,24 @@ def main(argv=None):
     ap.add_argument("runs", nargs="+", type=Path)
     ap.add_argument("--windows", nargs="+", default=["0-10", "10-20", "20-40", "40-60"])
     ap.add_argument("--png", type=Path, default=None)
+    ap.add_argument("--title", default=None, help="the figure's title (e.g. the rate)")
     a = ap.parse_args(argv)
     windows = [tuple(float(x) for x in w.split("-")) for w in a.windows]
-    print("| run | N | strain reached | " + " | ".join(f"η, strain {lo:g}–{hi:g}" for lo, hi in windows) + " |")
-    print("|---|---|---|" + "---|" * len(windows))
+    print("| run | N | engine | strain reached | " + " | ".join(f"η, {lo:g}–{hi:g}" for lo, hi in windows) + " |")
+    print("|---|---|---|---|" + "---|" * len(windows))
     curves = []
     for run in a.runs:
         t = read_thermo(run / "thermo.csv")
-        n = tomllib.loads((run / "config.toml").read_text())["system"]["n_particles"]
+        cfg = tomllib.loads((run / "config.toml").read_text())
+        n = cfg["system"]["n_particles"]
+        implicit = cfg["run"].get("integrator", "verlet") == "implicit"
+        how = f"{cfg['run']['engine']}, " + ("implicit" if implicit else "Verlet")
         cells = []
         for lo, hi in windows:
             r = windowed(t["strain"], t["time"], t["viscosity"], lo, hi) if t["strain"][-1] >= hi - 0.5 else None
             cells.append(f"{r[0]:.2f} ± {r[1]:.2f}" if r else "—")
-        print(f"| {run.name} | {n} | {t['strain'][-1]:.1f} | " + " | ".join(cells) + " |")
-        curves.append((f"N = {n:,}", t["strain"], t["viscosity"]))
+        print(f"| {run.name} | {n:,} | {how} | {t['strain'][-1]:.1f} | " + " | ".join(cells) + " |")
+        curves.append((f"N = {n:,} ({how})", t["strain"], t["viscosity"]))
     if a.png:
         import matplotlib
 
@@ -63,6 +68,8 @@ def main(argv=None):
         ax.set_xlabel("strain")
         ax.set_ylabel(r"$\eta / \eta_0$")
         ax.set_ylim(bottom=0)
+        if a.title:
+            ax.set_title(a.title)
         ax.legend()
         fig.tight_layout()
         a.png.parent.mkdir(parents=True, exist_ok=True)
