@@ -89,6 +89,27 @@ def test_structure_factor_fcc_bragg_peaks_in_a_sheared_box(strain):
     assert p["spacing"] == pytest.approx(2 * np.pi / np.linalg.norm(sf.k[0]))
 
 
+@pytest.mark.parametrize("strain", [0.0, 0.29, 3.7])
+def test_structure_factor_product_form_equals_the_direct_sum(strain):
+    """S(k) from the separable phases (one matrix product per n1) equals |Σ_j exp(i k·r_j)|²/N summed directly at
+    every wave vector of the shell, in a sheared box, with the particles summed in one chunk or in several."""
+    from densesusp.analysis.structure_factor import StructureFactor
+
+    pos, lengths = ideal_gas(700, (7.0, 6.0, 8.0), seed=11)
+    frame = Frame.from_arrays(pos, LeesEdwardsBox(*lengths, strain=strain))
+    whole = StructureFactor(k_min=3.0, k_max=6.0).compute(frame)
+    chunked = StructureFactor(k_min=3.0, k_max=6.0, chunk=97).compute(frame)
+    n, k = whole.wave_vectors(frame.box)
+    assert len(whole.S) == len(n) > 100
+    direct = np.abs(np.exp(1j * frame.positions @ k.T).sum(axis=0)) ** 2 / frame.n
+    by_index = dict(zip(map(tuple, whole.indices), whole.S))
+    np.testing.assert_allclose([by_index[tuple(i)] for i in n], direct, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(chunked.S, whole.S, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(whole.k, 2 * np.pi * np.stack(
+        [whole.indices[:, 0] / frame.box.lx, whole.indices[:, 1] / frame.box.ly,
+         (whole.indices[:, 2] - whole.indices[:, 0] * frame.box.shift / frame.box.lx) / frame.box.lz], axis=1))
+
+
 def test_structure_factor_ideal_gas_is_about_one():
     from densesusp.analysis.structure_factor import StructureFactor
 

@@ -63,7 +63,7 @@ def _clean(x):
     return x
 
 
-STRUCTURE_FACTOR_MAX_N = 20000  # S(k) over the first-peak shell: ≈ 0.3 s at N = 2048, ∝ N² beyond
+STRUCTURE_FACTOR_MAX_N = 40000  # S(k) over the first-peak shell: 0.2 s at N = 2048, 3.4 s at 16,000, 83 s at 108,000
 
 
 def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5.0, local_radius=5.0,
