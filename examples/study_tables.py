@@ -1,6 +1,7 @@
 """The tables of docs/validation.md ("The study at N = 2048") from a finished study sweep.
 
     PYTHONPATH=src python examples/study_tables.py runs/study [--window 5] [--every 10]
+    PYTHONPATH=src python examples/study_tables.py runs/fs16k_g1 --every 10     # one run directory: its table
 
 For each point of the sweep: η (σ_xz/η0γ̇, standard error of 10 block means) and η_nb (without the zero-mean
 Brownian virial) in consecutive strain windows, with the kinetic temperature, pressure and — from the trajectory
@@ -33,9 +34,10 @@ def frame_stats(traj: Path, lo: float, hi: float, stiffness: float, max_frames: 
     overlaps = [f.normal_force / stiffness for f in frames if f.normal_force is not None and len(f.normal_force)]
     pick = frames[:: max(1, len(frames) // max_frames)]
     dens = [DensityProfile().compute(f) for f in pick]
+    spacings = [d.layer_spacing for d in dens if np.isfinite(d.layer_spacing)]
     out = {"ordered": float(np.mean([LayerBondOrder().compute(f).ordered_fraction for f in pick])),
            "layers": float(np.mean([d.n_layers for d in dens])),
-           "spacing": float(np.nanmean([d.layer_spacing for d in dens])),
+           "spacing": float(np.mean(spacings)) if spacings else float("nan"),
            "contrast": float(np.mean([d.contrast for d in dens]))}
     sf = StructureFactor().compute(frames[-1])
     top = sf.peaks(1)[0]
@@ -88,12 +90,13 @@ def point_table(point: Path, window: float, every: float) -> list[str]:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("sweep", type=Path)
+    ap.add_argument("sweep", type=Path, help="a sweep directory (its points/) or one run directory")
     ap.add_argument("--window", type=float, default=5.0, help="steady-state window at the end of each point")
     ap.add_argument("--every", type=float, nargs="+", default=[10.0],
                     help="strain per table row (one value, or one per point in sweep order)")
     args = ap.parse_args(argv)
-    points = sorted((args.sweep / "points").iterdir())
+    # a sweep's points, or one run directory
+    points = sorted((args.sweep / "points").iterdir()) if (args.sweep / "points").is_dir() else [args.sweep]
     for k, p in enumerate(points):
         every = args.every[k] if len(args.every) == len(points) else args.every[0]
         print("\n".join(point_table(p, args.window, every)))
