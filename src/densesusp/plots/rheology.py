@@ -51,7 +51,10 @@ def plot_viscosity_vs_strain(run_dir: str | Path, out: str | Path | None = None,
     ax2.set_ylabel("σ_xz part / (η0 γ̇)  (sum: η_r − 1)")
     ax2.set_title("split by force (running mean)")
     ax2.axhline(0, color="k", lw=0.5)
-    ax2.legend(frameon=False, fontsize=8)
+    if ax2.get_legend_handles_labels()[0]:
+        ax2.legend(frameon=False, fontsize=8)
+    else:  # a thermo.csv without the split by force
+        ax2.text(0.5, 0.5, "no split by force in thermo.csv", transform=ax2.transAxes, ha="center", color="0.4")
     if return_figure:
         return fig
     out = Path(out) if out else run_dir / "viscosity_vs_strain.png"
