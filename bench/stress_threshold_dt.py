@@ -37,7 +37,7 @@ def run_one(start, dt: float, strain: float, rate: float, out: Path, frames: int
     steps = int(round(strain / (rate * dt)))
     every = max(1, steps // frames)
     cfg = ds.RunConfig.from_dict({
-        "system": {"n_particles": start.n, "volume_fraction": 0.54, "seed": 1},
+        "system": {"n_particles": start.n, "volume_fraction": start.volume_fraction, "seed": 1},
         "shear": {"rate": rate, "strain": 0.0},
         "run": {"engine": "native", "integrator": "verlet", "timestep": dt, "steps": steps,
                 "sample_every": every, "trajectory_every": every, "checkpoint_every": steps,
@@ -115,4 +115,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except ds.DensesuspError as exc:  # a missing or unreadable trajectory, a bad value: one line
+        raise SystemExit(f"stress_threshold_dt.py: {exc}") from None

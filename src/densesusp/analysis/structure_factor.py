@@ -15,9 +15,10 @@ so for each n1 the sums over particles of all (n2, n3) are one complex matrix pr
 Σ_j e^{2πi n1 u_j} e^{2πi n2 v_j} e^{2πi n3 w_j} = (A^T B)_{n2 n3} with A_j,n2 = e^{2πi (n1 u_j + n2 v_j)} and
 B_j,n3 = e^{2πi n3 w_j}: a BLAS product instead of N × M complex exponentials (N = 16,000: 3.4 s instead of 157),
 over the whole index box and kept where |k| is in the shell. A liquid has S ≈ 1 (S → S(k) of the liquid), a
-crystal whose planes fit the box has S ≈ N·exp(−k²⟨u²⟩) at its reciprocal vectors. Unlike ρ(z) and the z-slab ψ6, which see only layers normal to
-the gradient, the peaks find a crystal in any orientation the box admits: e.g. sliding hexagonal layers tilted
-about the flow axis (docs/validation.md, the study at γ̇ = 1). S(−k) = S(k), so only one of each pair is listed.
+crystal whose planes fit the box has S ≈ N·exp(−k²⟨u²⟩) at its reciprocal vectors. Unlike ρ(z) and the z-slab ψ6,
+which see only layers normal to the gradient, the peaks find a crystal in any orientation the box admits: e.g.
+sliding hexagonal layers tilted about the flow axis (docs/validation.md, the study at γ̇ = 1). S(−k) = S(k), so
+only one of each pair is listed.
 """
 
 from __future__ import annotations
