@@ -70,10 +70,20 @@ def main(argv=None):
                     help="instead of every frame, a table of η where each run first reaches these ordered fractions")
     ap.add_argument("--png", type=Path, default=None, help="draw η against the ordered fraction here")
     a = ap.parse_args(argv)
+    if a.every < 1:
+        ap.error(f"--every must be a whole number >= 1 (every k-th frame), got {a.every}")
+    if not a.half_width > 0:
+        ap.error(f"--half-width must be > 0 (strain units around each frame), got {a.half_width:g}")
+    if a.at and not all(0 < level <= 1 for level in a.at):
+        ap.error(f"--at takes ordered fractions in (0, 1], got {' '.join(f'{x:g}' for x in a.at)}")
     for run in a.runs:
         for name in ("config.toml", "thermo.csv", "trajectory.gsd"):
             if not (run / name).is_file():
                 ap.error(f"run directory {str(run)!r} has no {name}")
+        try:
+            tomllib.loads((run / "config.toml").read_text())
+        except tomllib.TOMLDecodeError as err:
+            ap.error(f"{str(run / 'config.toml')!r} is not valid TOML ({err}); give a densesusp run directory")
     series = [run_series(run, a.half_width, a.every) for run in a.runs]
     if a.at:
         print("| run | " + " | ".join(f"η at f6 = {level:g}" for level in a.at) + " | f6 reached |")

@@ -45,3 +45,25 @@ def test_viscosity_vs_order_names_a_run_directory_without_its_files(tmp_path, ca
         vo.main([str(tmp_path)])
     assert stop.value.code == 2
     assert f"run directory {str(tmp_path)!r} has no thermo.csv" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, says", [(["--every", "0"], "--every must be a whole number >= 1"),
+                                        (["--half-width", "-1"], "--half-width must be > 0"),
+                                        (["--at", "0.3", "1.5"], "--at takes ordered fractions in (0, 1]")])
+def test_viscosity_vs_order_refuses_a_bad_option_in_one_line(tmp_path, capsys, args, says):
+    vo = load("viscosity_vs_order")
+    with pytest.raises(SystemExit) as stop:
+        vo.main([str(tmp_path), *args])
+    assert stop.value.code == 2
+    assert says in capsys.readouterr().err
+
+
+def test_viscosity_vs_order_names_a_config_that_is_not_toml(tmp_path, capsys):
+    vo = load("viscosity_vs_order")
+    for name in ("thermo.csv", "trajectory.gsd"):
+        (tmp_path / name).write_text("")
+    (tmp_path / "config.toml").write_text("[system\n")
+    with pytest.raises(SystemExit) as stop:
+        vo.main([str(tmp_path)])
+    assert stop.value.code == 2
+    assert "is not valid TOML" in capsys.readouterr().err
