@@ -43,12 +43,11 @@ def eta_at_order(rows: np.ndarray, level: float) -> float:
     return float(eta[i - 1] + w * (eta[i] - eta[i - 1]))
 
 
-def run_series(run: Path, half_width: float, every: int = 1) -> dict:
-    """The label and the per-frame (strain, f6, η) of one run directory."""
+def run_series(run: Path, cfg: dict, half_width: float, every: int = 1) -> dict:
+    """The label and the per-frame (strain, f6, η) of one run directory (``cfg``: its config.toml, parsed)."""
     from densesusp.analysis import LayerBondOrder, read_frames
     from densesusp.io.thermo import read_thermo
 
-    cfg = tomllib.loads((run / "config.toml").read_text())
     thermo = read_thermo(run / "thermo.csv")
     rows = []
     for frame in read_frames(run / "trajectory.gsd", stride=every, validate=False):
@@ -76,15 +75,16 @@ def main(argv=None):
         ap.error(f"--half-width must be > 0 (strain units around each frame), got {a.half_width:g}")
     if a.at and not all(0 < level <= 1 for level in a.at):
         ap.error(f"--at takes ordered fractions in (0, 1], got {' '.join(f'{x:g}' for x in a.at)}")
+    configs = []
     for run in a.runs:
         for name in ("config.toml", "thermo.csv", "trajectory.gsd"):
             if not (run / name).is_file():
                 ap.error(f"run directory {str(run)!r} has no {name}")
         try:
-            tomllib.loads((run / "config.toml").read_text())
+            configs.append(tomllib.loads((run / "config.toml").read_text()))
         except tomllib.TOMLDecodeError as err:
             ap.error(f"{str(run / 'config.toml')!r} is not valid TOML ({err}); give a densesusp run directory")
-    series = [run_series(run, a.half_width, a.every) for run in a.runs]
+    series = [run_series(run, cfg, a.half_width, a.every) for run, cfg in zip(a.runs, configs)]
     if a.at:
         print("| run | " + " | ".join(f"η at f6 = {level:g}" for level in a.at) + " | f6 reached |")
         print("|---|" + "---|" * (len(a.at) + 1))
