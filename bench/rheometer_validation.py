@@ -72,7 +72,7 @@ add("f054_g3", "prep054", (4, 6), P54, "model.friction=true", "shear.rate=3", "s
 add("f054_g1", "prep054", (4, 5), P54, "model.friction=true", "shear.rate=1", "shear.strain=5", *MID)
 # the open small-N question (docs/rheometer.md): φ = 0.30, kT = 0, N = 128, Verlet Δt = 1e-4, both runs from the
 # prepared state as in tests/test_rheometer_runs.py, but to strain 6 and from three random starts
-SMALL = ("system.n_particles=128", "system.volume_fraction=0.3", "model.kT=0", "run.integrator=verlet",
+SMALL = ("system.n_particles=128", "system.volume_fraction=0.3", "model.brownian=false", "run.integrator=verlet",
          "run.timestep=1e-4", "run.sample_every=10", "shear.rate=1")
 for seed in (1, 2, 3):
     PREPS[f"prep128_s{seed}"] = ["system.n_particles=128", "system.volume_fraction=0.3", "prepare.melt_time=0.5",

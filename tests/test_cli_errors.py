@@ -19,7 +19,7 @@ from conftest import TINY_RUN_TOML
 
 from densesusp import cli
 from densesusp.config import RunConfig
-from densesusp.io.gsd import TrajectoryWriter
+from densesusp.io.gsd import TrajectoryWriter, make_frame
 from densesusp.rundir import RunDirectory
 from densesusp.state import fcc_lattice_state
 
@@ -87,6 +87,72 @@ def files(tmp_path_factory):
     full.mkdir()
     os.symlink("/dev/full", full / "config.toml.tmp")
     f["full"] = full
+    # start states no engine may be entered with (densesusp.validation): GSD frames and checkpoints
+    def bad_gsd(name, change, start=state):
+        frame = make_frame(start, 0.0)
+        change(frame)
+        with gsd.hoomd.open(path(name), "w") as fh:
+            fh.append(frame)
+
+    def set_log(frame, key, index, value):
+        frame.log[key] = np.array(frame.log[key], copy=True)
+        frame.log[key][index] = value
+
+    def set_box(frame, index, value):
+        box = list(frame.configuration.box)
+        box[index] = value
+        frame.configuration.box = box
+
+    def bad_checkpoint(name, change, key=None):
+        s = state.copy()
+        change(s)
+        s.save(path(name, key))
+
+    def two_types(frame):
+        frame.particles.types, frame.particles.typeid = ["A", "B"], np.arange(frame.particles.N) % 2
+
+    bad_gsd("nan.gsd", lambda fr: (set_log(fr, "particles/densesusp/position", (7, 1), np.nan),
+                                   fr.particles.position.__setitem__((7, 1), np.nan)))
+    bad_gsd("nan_hoomd.gsd", lambda fr: (setattr(fr, "log", {}), fr.particles.position.__setitem__((7, 1), np.nan)))
+    bad_gsd("diameter2.gsd", lambda fr: setattr(fr.particles, "diameter", np.full(fr.particles.N, 2.0, np.float32)))
+    bad_gsd("types2.gsd", two_types)
+    bad_gsd("twod.gsd", lambda fr: setattr(fr.configuration, "dimensions", 2))
+    bad_gsd("xy.gsd", lambda fr: set_box(fr, 3, 0.1))
+    bad_gsd("zerovolume.gsd", lambda fr: set_box(fr, 2, 0.0))
+    bad_gsd("far.gsd", lambda fr: (set_log(fr, "particles/densesusp/position", 3, [1e4, 0.0, 0.0]),
+                                   fr.particles.position.__setitem__(3, [1e4, 0.0, 0.0])))
+    overlapping = state.copy()
+    overlapping.positions[1] = overlapping.positions[0] + [0.5, 0.0, 0.0]
+    bad_gsd("overlap.gsd", lambda fr: None, overlapping)
+    bad_checkpoint("nan_position.npz", lambda s: s.positions.__setitem__((7, 0), np.nan))
+    bad_checkpoint("nan_strain.npz", lambda s: setattr(s.box, "strain", np.nan))
+    bad_checkpoint("zero_box.npz", lambda s: setattr(s.box, "lz", 0.0))
+    bad_checkpoint("step_minus5.npz", lambda s: setattr(s, "step", -5))
+    bad_checkpoint("inf_velocity.npz", lambda s: s.velocities.__setitem__((4, 2), np.inf))
+    bad_checkpoint("overlap.npz", lambda s: s.positions.__setitem__(1, s.positions[0] + [0.5, 0.0, 0.0]),
+                   "overlap_npz")
+    bad_checkpoint("contact5000.npz", lambda s: (setattr(s, "contact_pairs", np.array([[3, 5000]])),
+                                                 setattr(s, "contact_springs", np.zeros((1, 3)))))
+    # output paths that would redirect a write, and directories of another kind
+    (d / "victim.txt").write_text("precious\n")
+    f["victim"] = d / "victim.txt"
+    for name in ("lock_link", "thermo_link", "checkpoint_link"):
+        (d / name).mkdir()
+        f[name] = d / name
+    os.symlink(d / "victim.txt", d / "lock_link" / "run.lock")
+    os.symlink(d / "victim.txt", d / "thermo_link" / "thermo.csv")
+    os.symlink(d / "victim.txt", d / "checkpoint_link" / "checkpoint.npz")
+    os.symlink("loop_b", d / "loop_a")
+    os.symlink("loop_a", d / "loop_b")
+    f["loop"] = d / "loop_a"
+    sweep_dir = d / "a_sweep"
+    (sweep_dir / "points").mkdir(parents=True)
+    (sweep_dir / "sweep.toml").write_text(TINY)
+    f["a_sweep"] = sweep_dir
+    prep = d / "a_prepared"
+    prep.mkdir()
+    shutil.copy(f["state"], prep / "prepared.gsd")
+    f["a_prepared"] = prep
     # a run directory another process (here: this one, through another descriptor) is running in
     busy = d / "busy"
     busy.mkdir()
@@ -147,6 +213,34 @@ RUN = [
     ("run {cfg} --out {finished} --from {state}", "started from"),
     ("run {cfg} --out {finished} --set shear.strain=0.01", "before the run's checkpoint"),
     ("run {cfg} --out {busy} --from {state}", "busy"),
+    # values without physical sense, refused with their range (and the right key)
+    ("run {cfg} --out {d}/o --set model.kT=0", "model.kT = 0.0 is not allowed: > 0"),
+    ("run {cfg} --out {d}/o --set run.timestep=1e-300", "1e-09 <= timestep"),
+    ("run {cfg} --out {d}/o --set shear.rate=1e-300", "more than the 1e+12 a run may have"),
+    ("run {cfg} --out {d}/o --set shear.strain=1e300", "strain <= 1e+06"),
+    ("run {cfg} --out {d}/o --set run.integrator=implicit --set run.implicit.dt_max=1e-9",
+     "run.implicit.dt_max = 1e-09 is not allowed"),
+    ("run {cfg} --out {d}/o --set system.volume_fraction=1e-9", "system.volume_fraction = 1e-09 is not allowed"),
+    # start states: refused before any engine is entered (the NaN ones crashed the kernels: also in a subprocess)
+    ("run {cfg} --out {d}/o --from {diameter2}", "diameter"),
+    ("run {cfg} --out {d}/o --from {types2}", "types"),
+    ("run {cfg} --out {d}/o --from {twod}", "dimensions = 2"),
+    ("run {cfg} --out {d}/o --from {xy}", "xy"),
+    ("run {cfg} --out {d}/o --from {zerovolume}", "box"),
+    ("run {cfg} --out {d}/o --from {far}", "particle 3"),
+    ("run {cfg} --out {d}/o --from {overlap}", "particles 0 and 1 overlap by 0.5 d"),
+    ("run {cfg} --out {d}/o --from {zero_box}", "box"),
+    ("run {cfg} --out {d}/o --from {step_minus5}", "step = -5"),
+    ("run {cfg} --out {d}/o --from {contact5000}", "(3, 5000)"),
+    ("run {cfg} --out {d}/o --from {inf_velocity}", "velocity of particle 4"),
+    ("run {cfg} --out {d}/o --from {overlap_npz}", "overlap"),
+    # outputs that cannot be redirected, and directories of another kind
+    ("run {cfg} --out {lock_link} --from {state}", "run.lock is a symbolic link"),
+    ("run {cfg} --out {thermo_link} --from {state}", "thermo.csv is a symbolic link"),
+    ("run {cfg} --out {checkpoint_link} --from {state}", "checkpoint.npz is a symbolic link"),
+    ("run {cfg} --out {loop}/x --from {state}", "symbolic link loop"),
+    ("run {cfg} --out {a_sweep} --from {state}", "holds a sweep"),
+    ("run {cfg} --out {a_prepared}", "holds a prepared state"),
 ]
 PREPARE = [
     ("prepare {d}/missing.toml --out {d}/p", "does not exist"),
@@ -162,6 +256,10 @@ PREPARE = [
     ("prepare {cfg} --out {a_file}/sub", "a file"),
     ("prepare {cfg} --out {busy}", "busy"),
     ("prepare {cfg}", "--out"),
+    ("prepare {cfg} --out {finished}", "holds a run"),
+    ("prepare {cfg} --out {a_sweep}", "holds a sweep"),
+    ("prepare {cfg} --out {a_prepared}", "holds a prepared state"),
+    ("prepare {cfg} --out {lock_link}", "run.lock is a symbolic link"),
 ]
 SWEEP = [
     ("sweep {d}/missing.toml --out {d}/s", "does not exist"),
@@ -173,6 +271,8 @@ SWEEP = [
     ("sweep {cfg} --out {d}/s --set sweep.friction=[]", "sweep.friction"),
     ("sweep {cfg} --out {d}/s --parallel two", "--parallel"),
     ("sweep {cfg} --out {a_file}", "a file"),
+    ("sweep {cfg} --out {finished}", "holds a run"),
+    ("sweep {cfg} --out {a_prepared}", "holds a prepared state"),
 ]
 ANALYZE = [
     ("analyze {d}/missing", "does not exist"),
@@ -189,6 +289,11 @@ ANALYZE = [
     ("analyze {state} --layer-tolerance 0", "--layer-tolerance"),
     ("analyze {state} --strain-window -1", "--strain-window"),
     ("analyze {state} --stride x", "--stride"),
+    ("analyze {nan}", "particle 7"),
+    ("analyze {nan_hoomd}", "particle 7"),
+    ("analyze {xy}", "xy"),
+    ("analyze {zerovolume}", "box"),
+    ("analyze {far}", "particle 3"),
 ]
 REPORT = [
     ("report {d}/missing", "does not exist"),
@@ -205,7 +310,12 @@ PLOT = [
     ("plot {noconfig}", "config.toml"),
     ("frobnicate", "invalid choice"),
 ]
-CASES = RUN + PREPARE + SWEEP + ANALYZE + REPORT + PLOT
+VIEW = [
+    ("view {emptydir}", "view: no trajectory"),
+    ("view {nan}", "view: trajectory"),
+    ("view {state} --frame 7", "view --frame 7"),
+]
+CASES = RUN + PREPARE + SWEEP + ANALYZE + REPORT + PLOT + VIEW
 
 
 def _main(argv, capsys):
@@ -222,9 +332,33 @@ def test_the_table_is_large_and_covers_every_command():
     assert {c.split()[0] for c, _ in CASES} >= {"run", "prepare", "sweep", "analyze", "report", "plot"}
 
 
+def _tree(root, skip):
+    """Every entry under ``root`` but ``skip`` (the --out): its kind and bytes (a link: its target)."""
+    out = {}
+    for dirpath, dirnames, filenames in os.walk(root):
+        here = os.path.realpath(dirpath)
+        if skip and here == skip:
+            dirnames[:] = []
+            continue
+        for name in dirnames + filenames:
+            p = os.path.join(dirpath, name)
+            if skip and os.path.realpath(p) == skip and not os.path.islink(p):
+                continue
+            if os.path.islink(p):
+                out[p] = ("link", os.readlink(p))
+            elif os.path.isfile(p):
+                out[p] = ("file", open(p, "rb").read())
+            else:
+                out[p] = ("dir", None)
+    return out
+
+
 @pytest.mark.parametrize("command, word", CASES, ids=[c for c, _ in CASES])
 def test_bad_input_gives_one_line(command, word, files, capsys):
     argv = command.format(**files).split()
+    out = argv[argv.index("--out") + 1] if "--out" in argv[:-1] else None
+    skip = os.path.realpath(out) if out and "loop" not in out else None
+    before = _tree(files["d"], skip)
     rc, err = _main(argv, capsys)
     lines = [line for line in err.splitlines() if line.strip()]
     assert rc not in (0, None), err
@@ -232,6 +366,40 @@ def test_bad_input_gives_one_line(command, word, files, capsys):
     assert len(lines) == 1, err
     assert lines[0].startswith("densesusp"), err
     assert word.lower() in lines[0].lower(), err
+    after = _tree(files["d"], skip)
+    changed = sorted(set(before) ^ set(after) | {k for k in before if k in after and before[k] != after[k]})
+    assert not changed, f"outside the run directory: {changed}"
+    assert open(files["victim"]).read() == "precious\n"
+
+
+def test_empty_out_is_refused(files, capsys):
+    """``--out ""`` would run in the current directory."""
+    for command in ("run", "prepare", "sweep"):
+        rc, err = _main([command, files["cfg"], "--out", ""], capsys)
+        assert rc == 2 and len(err.strip().splitlines()) == 1 and "--out" in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize("source", ["nan", "nan_hoomd", "nan_position", "nan_strain", "resume"])
+def test_nan_start_states_exit_2_in_a_subprocess(source, files, tmp_path):
+    """These segfaulted the native kernels (exit 139, no message, run.lock left): now one line, exit 2, no lock."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "densesusp.cli", "run", files["cfg"], "--out", str(out), "--quiet"]
+    if source == "resume":  # a run directory whose checkpoint holds a NaN position
+        shutil.copytree(files["finished"], out)
+        info = json.loads((out / "run.json").read_text())
+        (out / "run.json").write_text(json.dumps(dict(info, end_step=info["end_step"] * 2)))
+        shutil.copy(files["nan_position"], out / "checkpoint.npz")
+    else:
+        argv += ["--from", files[source]]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path), NUMBA_NUM_THREADS="1")
+    proc = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr
+    assert len(lines) == 1 and "not finite" in lines[0] and "Traceback" not in proc.stderr, proc.stderr
+    assert not (out / "run.lock").exists()
 
 
 def test_full_disk_is_one_line_naming_the_file(files, capsys):
@@ -271,3 +439,19 @@ def test_help_is_fast():
     seconds, heavy = out.stdout.splitlines()[0], out.stdout.splitlines()[1:] or [""]
     assert heavy == [""], f"--help imports {heavy}"
     assert float(seconds) < 1.0 and wall < 20.0, (seconds, wall)
+
+
+def test_full_disk_on_resume_names_thermo_csv_and_leaves_no_tmp(files, tmp_path, capsys):
+    """The resume rewrites thermo.csv through thermo.csv.tmp: on a full disk (here /dev/full behind that name) the
+    one line names thermo.csv and no half-written (0-byte) thermo.csv.tmp is left."""
+    run = tmp_path / "run"
+    shutil.copytree(files["finished"], run)
+    info = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps(dict(info, end_step=info["end_step"] * 2)))
+    os.symlink("/dev/full", run / "thermo.csv.tmp")
+    rc, err = _main(f"run {files['cfg']} --out {run} --quiet".split(), capsys)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert rc == cli.EXIT_OS and "Traceback" not in err, err
+    assert lines[-1].startswith("densesusp: error:") and "ENOSPC" in lines[-1] and "thermo.csv" in lines[-1], err
+    assert not os.path.lexists(run / "thermo.csv.tmp")
+    assert not (run / "run.lock").exists()

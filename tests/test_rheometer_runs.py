@@ -84,7 +84,7 @@ def _recovers_rate(tmp_path, cfg, start, transient):
 
 
 def test_stress_control_recovers_the_rate_of_a_non_brownian_suspension(tmp_path):
-    """φ = 0.3, kT = 0 (lubrication, drag and the Yukawa barrier): the stress of a γ̇ = 1 run, held by the
+    """φ = 0.3, non-Brownian (model.brownian = false: lubrication, drag and the Yukawa barrier): the stress of a γ̇ = 1 run, held by the
     controller from γ̇ = 2, gives back γ̇ = 1 (≈ 0.5 % errors).
 
     The start is the fcc-melted state this test was validated on. From the random start (the preparation's default
@@ -96,7 +96,7 @@ def test_stress_control_recovers_the_rate_of_a_non_brownian_suspension(tmp_path)
                       prepare__quench_time=0.2, prepare__start="fcc")
     start, report = prepare(cfg, None, log=lambda m: None, progress=False)
     assert report["amorphous"]
-    cfg = config(system__n_particles=128, system__volume_fraction=0.3, model__kT=0.0, shear__rate=1.0,
+    cfg = config(system__n_particles=128, system__volume_fraction=0.3, model__brownian=False, shear__rate=1.0,
                  shear__strain=1.0, run__checkpoint_every=10**6, run__trajectory_every=10**6)
     imposed, rate, se = _recovers_rate(tmp_path, cfg, start, transient=0.3)
     assert abs(rate - imposed) < 3 * se and abs(rate - imposed) < 0.03 * imposed

@@ -45,6 +45,13 @@ outputs: config.toml (resolved), thermo.csv (pandas.read_csv), trajectory.gsd (O
 """
 
 
+def _out_path(text: str) -> Path:
+    """An --out value: an empty one (``--out ""``) would silently mean the current directory."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: give a directory path (. for the current one)")
+    return Path(text)
+
+
 def _parse_set(items: list[str]) -> dict:
     import tomllib
 
@@ -133,7 +140,8 @@ def cmd_prepare(args) -> int:
     from .rundir import RunDirectory
 
     cfg = _load(args)
-    with RunDirectory(args.out, "output directory").create().locked():
+    with RunDirectory(args.out, "output directory").create().locked() as out:
+        out.refuse_kind("run", "sweep", "prepare")  # never replaces a run's, a sweep's or an earlier prepared.gsd
         _compile_note(cfg)  # after the directory's checks: a refused --out prints only its error
         prepare(cfg, args.out, log=_log, progress=not args.quiet)
     _log(f"prepared state: {Path(args.out) / 'prepared.gsd'}")
@@ -145,7 +153,7 @@ def cmd_sweep(args) -> int:
     from .sweep import run_sweep
 
     cfg = _load(args)
-    RunDirectory(args.out, "sweep directory").create()
+    RunDirectory(args.out, "sweep directory").create().refuse_kind("run", "prepare")
     rows = run_sweep(cfg, args.out, args.parallel, log=lambda m: print(m, file=sys.stderr), progress=not args.quiet)
     # ± the block standard error of the mean; eta_nb leaves out the zero-mean Brownian virial (smaller errors)
     print(f"{'point':36s} {'Pe':>7s} {'eta':>9s} {'+-se':>7s} {'eta_nb':>9s} {'+-se':>7s} {'ordered':>8s} "
@@ -229,7 +237,10 @@ def cmd_import_lammps(args) -> int:
 def cmd_view(args) -> int:
     from .plots.view import write_view
 
-    print(write_view(args.run_dir, args.out, args.frame))
+    try:
+        print(write_view(args.run_dir, args.out, args.frame))
+    except InputError as exc:  # the readers' messages name the file; say which command read it
+        raise exc if str(exc).startswith("view") else InputError(f"view: {exc}") from None
     return 0
 
 
@@ -252,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="prepare (unless --from) and shear; resumes an existing run directory",
                        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
     common(p, config_required=False)
-    p.add_argument("--out", required=True, type=Path, help="run directory (created; resumed if it has a checkpoint)")
+    p.add_argument("--out", required=True, type=_out_path, help="run directory (created; resumed if it has a checkpoint)")
     p.add_argument("--from", dest="from_state", type=Path,
                    help="start from this state: trajectory.gsd (last frame), checkpoint.npz or a run directory")
     p.add_argument("--engine", choices=["native", "lammps"], help="override run.engine")
@@ -261,7 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("prepare", help="random start (or fcc) -> melt -> quench -> amorphous check; writes prepared.gsd")
     common(p, config_required=False)
-    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--out", required=True, type=_out_path)
     p.set_defaults(func=cmd_prepare)
 
     p = sub.add_parser("sweep", help="a grid of shear rates x volume fractions x friction from one prepared state",
@@ -269,7 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "strains, timesteps) as a resumable run directory under OUT/points/, then write "
                                    "OUT/summary.csv. Run it again to pick up an interrupted sweep.")
     common(p, config_required=False)
-    p.add_argument("--out", required=True, type=Path, help="sweep directory")
+    p.add_argument("--out", required=True, type=_out_path, help="sweep directory")
     p.add_argument("--parallel", type=int, help="points at once (default sweep.parallel; 0: one per core)")
     p.set_defaults(func=cmd_sweep)
 
@@ -297,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "start.data, start.npz}: run the deck anywhere (cd RUN/lammps && mpiexec -n 64 "
                                    "lmp -in run.lmp), then densesusp import-lammps RUN.")
     common(p, config_required=False)
-    p.add_argument("--out", required=True, type=Path, help="run directory (created)")
+    p.add_argument("--out", required=True, type=_out_path, help="run directory (created)")
     p.add_argument("--from", dest="from_state", type=Path,
                    help="start from this state: trajectory.gsd (last frame), checkpoint.npz or a run directory")
     p.add_argument("--engine", choices=["lammps"], help=argparse.SUPPRESS)

@@ -33,6 +33,15 @@ MAX_PARTICLES = 10**8  # ~ 1 kB of engine arrays per particle: beyond this no ma
 VERLET_DT_LIMIT_RATE_PRODUCT = 3e-4
 VERLET_DT_LIMIT_MAX = 3e-4
 VERLET_FRICTION_DT_LIMIT = 2e-5
+# bounds that keep a run's length finite and stated: at most MAX_STEPS steps (1e12 steps of 2048 particles are
+# ~ 60 core-years at the measured ~1 µs per particle-step), a warning with the estimated time above WARN_STEPS
+MIN_TIMESTEP = 1e-9
+MIN_VOLUME_FRACTION = 1e-3
+MAX_RATE = 1e4
+MAX_STRAIN = 1e6
+MAX_STEPS = 1e12
+WARN_STEPS = 1e8
+SECONDS_PER_PARTICLE_STEP = 1e-6  # one core, native engine (docs/performance.md: 0.7-4 µs)
 
 
 def _check(name: str, value: Any, ok: bool, allowed: str) -> None:
@@ -52,6 +61,10 @@ class SystemConfig:
                f"an integer in [2, {MAX_PARTICLES:.0e}]")
         _check("system.volume_fraction", self.volume_fraction, 0.0 < self.volume_fraction < 0.64,
                "0 < volume_fraction < 0.64 (random close packing)")
+        _check("system.volume_fraction", self.volume_fraction, self.volume_fraction >= MIN_VOLUME_FRACTION,
+               f">= {MIN_VOLUME_FRACTION:g}: a more dilute box is empty space the neighbour cells must still cover "
+               f"(~{0.1 / MIN_VOLUME_FRACTION:.0f} cells per particle at {MIN_VOLUME_FRACTION:g}); the model's "
+               "suspensions are dense (0.3-0.6)")
         _check("system.seed", self.seed, isinstance(self.seed, int) and 0 <= self.seed < 2**63,
                "an integer in [0, 2^63)")
 
@@ -73,7 +86,8 @@ class ModelConfig:
 
     def validate(self) -> None:
         _check("model.solvent_viscosity", self.solvent_viscosity, self.solvent_viscosity > 0, "> 0")
-        _check("model.kT", self.kT, self.kT >= 0, ">= 0 (0 switches Brownian forces off)")
+        _check("model.kT", self.kT, self.kT > 0 and math.isfinite(self.kT),
+               "> 0 (kT sets the units and Pe; model.brownian = false switches the Brownian forces off)")
         _check("model.yukawa_A", self.yukawa_A, self.yukawa_A >= 0, ">= 0")
         _check("model.yukawa_kappa", self.yukawa_kappa, self.yukawa_kappa > 0, "> 0")
         _check("model.yukawa_cutoff", self.yukawa_cutoff, 1.0 < self.yukawa_cutoff <= INTERACTION_RANGE,
@@ -108,8 +122,9 @@ class ShearConfig:
     control_every: int = 1  # steps between stress measurements / controller updates, mode = "stress"
 
     def validate(self) -> None:
-        _check("shear.rate", self.rate, self.rate >= 0, ">= 0 (0 is an equilibrium run)")
-        _check("shear.strain", self.strain, self.strain >= 0, ">= 0")
+        _check("shear.rate", self.rate, 0 <= self.rate <= MAX_RATE,
+               f"0 <= rate <= {MAX_RATE:g} (0 is an equilibrium run)")
+        _check("shear.strain", self.strain, 0 <= self.strain <= MAX_STRAIN, f"0 <= strain <= {MAX_STRAIN:g}")
         _check("shear.mode", self.mode, self.mode in SHEAR_MODES, f"one of {SHEAR_MODES}")
         _check("shear.stress", self.stress, self.stress > 0 if self.mode == "stress" else self.stress >= 0,
                "> 0 (the target σ_xz in kT/d³) with mode = 'stress'" if self.mode == "stress" else ">= 0")
@@ -188,8 +203,12 @@ class ImplicitSettings:
                isinstance(self.cg_max_iterations, int) and self.cg_max_iterations >= 1, "an integer >= 1")
         _check(p + "cg_preconditioner", self.cg_preconditioner,
                self.cg_preconditioner in ("block_jacobi", "block_sgs"), "'block_jacobi' or 'block_sgs'")
-        _check(p + "dt_min", self.dt_min, 0 < self.dt_min <= self.dt_max, "0 < dt_min <= dt_max")
-        _check(p + "dt_max", self.dt_max, self.dt_max <= 1e-2, "dt_min <= dt_max <= 1e-2")
+        _check(p + "dt_max", self.dt_max, 0 < self.dt_max <= 1e-2, "0 < dt_max <= 1e-2")
+        _check(p + "dt_min", self.dt_min, 0 < self.dt_min, "0 < dt_min <= dt_max")
+        if self.dt_min > self.dt_max:  # name the one that was moved from its default (dt_max = 1e-9: dt_max)
+            moved_max = self.dt_max != ImplicitSettings.dt_max
+            _check(p + ("dt_max" if moved_max else "dt_min"), self.dt_max if moved_max else self.dt_min, False,
+                   f"run.implicit.dt_min <= dt_max (now dt_min = {self.dt_min:g}, dt_max = {self.dt_max:g})")
         _check(p + "adapt_fraction", self.adapt_fraction, 0 < self.adapt_fraction <= 0.5, "0 < adapt_fraction <= 0.5")
         _check(p + "adapt_gap_floor", self.adapt_gap_floor, 0 <= self.adapt_gap_floor <= 0.5,
                "0 <= adapt_gap_floor <= 0.5 d (0: the inner lubrication gap h_in)")
@@ -244,7 +263,8 @@ class RunSettings:
     def validate(self) -> None:
         _check("run.engine", self.engine, self.engine in ENGINES, f"one of {ENGINES}")
         _check("run.integrator", self.integrator, self.integrator in INTEGRATORS, f"one of {INTEGRATORS}")
-        _check("run.timestep", self.timestep, 0 < self.timestep <= 1e-2, "0 < timestep <= 1e-2")
+        _check("run.timestep", self.timestep, MIN_TIMESTEP <= self.timestep <= 1e-2,
+               f"{MIN_TIMESTEP:g} <= timestep <= 1e-2")
         _check("run.steps", self.steps, isinstance(self.steps, int) and self.steps >= 0,
                "an integer >= 0 (0: from shear.strain / shear.rate)")
         for name in ("sample_every", "trajectory_every", "checkpoint_every"):
@@ -383,6 +403,19 @@ class RunConfig:
         return int(round(self.shear.strain / (self.shear.rate * self.run.timestep)))
 
     @property
+    def step_estimate(self) -> float | None:
+        """The run's number of steps as a float (the fewest, at run.implicit.dt_max, for an adaptive run that ends
+        at its strain); None under stress control (the rate, and so the count, is not known in advance)."""
+        sh, r = self.shear, self.run
+        if r.steps:
+            return float(r.steps)
+        if sh.mode == "oscillatory":
+            return sh.cycles * 2.0 * math.pi / (sh.frequency * r.timestep) if sh.frequency > 0 else None
+        if sh.mode != "rate" or sh.rate == 0:
+            return None
+        return sh.strain / (sh.rate * (r.implicit.dt_max if self.ends_by_strain else r.timestep))
+
+    @property
     def peclet(self) -> float:
         """Pe = 6π η0 a³ γ̇ / kT (a = d/2): (3/4)π γ̇ in the paper's units."""
         kT = self.model.kT if self.model.kT > 0 else 1.0
@@ -436,6 +469,15 @@ class RunConfig:
                     f"{'run.implicit.dt_max' if imp.adaptive else 'run.timestep'} = {largest:g}): otherwise Brownian "
                     "pairs accumulate at contact (1.2-4x Verlet's contacts, docs/implicit.md); or use "
                     "run.integrator = 'verlet' with run.timestep <= 2e-5")
+        steps = self.step_estimate
+        if steps is not None and steps > MAX_STEPS:
+            dt_key = "run.implicit.dt_max" if self.ends_by_strain else "run.timestep"
+            dt = imp.dt_max if self.ends_by_strain else r.timestep
+            what = (f"shear.cycles = {self.shear.cycles} at shear.frequency = {self.shear.frequency:g}"
+                    if self.shear.mode == "oscillatory" else
+                    f"shear.strain = {self.shear.strain:g} at shear.rate = {self.shear.rate:g}")
+            raise ConfigError(f"{what} with {dt_key} = {dt:g} is not allowed: {steps:.3g} steps, more than the "
+                              f"{MAX_STEPS:.0e} a run may have; raise the rate or the timestep, or shorten the run")
         if self.model.friction and self.shear.rate_scale == 0 and self.model.contact_stiffness == 0:
             raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "
                               "the paper's k = 1e4 * rate vanishes; give the stiffness explicitly")
@@ -468,6 +510,13 @@ class RunConfig:
         """Values that run but are outside what was measured to be right: one line each (the CLI prints them)."""
         out = []
         r, m = self.run, self.model
+        steps = self.step_estimate
+        if steps is not None and steps > WARN_STEPS:
+            hours = steps * self.system.n_particles * SECONDS_PER_PARTICLE_STEP / 3600.0
+            out.append(f"warning: the run has {'at least ' if self.ends_by_strain else ''}{steps:.3g} steps "
+                       f"(more than {WARN_STEPS:.0e}): about {hours:.3g} core-hours at N = "
+                       f"{self.system.n_particles} (~1 µs per particle-step, docs/performance.md); check "
+                       "shear.strain, shear.rate and run.timestep")
         if r.integrator == "verlet" and (m.lubrication or m.friction):
             if m.friction:
                 limit, why = VERLET_FRICTION_DT_LIMIT, "with friction (model.friction = true) at every rate"

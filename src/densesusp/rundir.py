@@ -50,7 +50,14 @@ class RunDirectory:
     """Paths of one run directory, its lock, and its stored configuration and run info."""
 
     def __init__(self, path: str | Path, what: str = "run directory"):
-        self.path = Path(path).resolve()  # absolute: an engine may change directory while it runs
+        if str(path) == "":
+            raise RunDirectoryError(f"{what} '' is not allowed: give a directory path for --out (use . for the "
+                                    "current directory)")
+        try:
+            self.path = Path(path).resolve()  # absolute: an engine may change directory while it runs
+        except (RuntimeError, OSError) as exc:  # a symlink loop (RuntimeError before Python 3.13, ELOOP after)
+            raise RunDirectoryError(f"{what} {str(path)!r} cannot be resolved ({exc}): a symbolic link loop? give "
+                                    "another --out") from None
         self.what = what
         self._lock_fd: int | None = None
         self.recovered_pid: int | None = None  # the dead owner of a stale lock taken over by :meth:`acquire`
@@ -99,6 +106,40 @@ class RunDirectory:
                                     "a writable --out") from exc
         return self
 
+    # ------------------------------------------------------------------ what the directory holds
+    def kind(self) -> str | None:
+        """What the directory already holds: ``"sweep"`` (sweep.toml or points/), ``"run"`` (run.json,
+        checkpoint.npz or thermo.csv), ``"prepare"`` (prepared.gsd alone), or None (new or empty)."""
+        p = self.path
+        if (p / schema.SWEEP_CONFIG).exists() or (p / schema.SWEEP_POINTS).is_dir():
+            return "sweep"
+        if any((p / name).exists() for name in (schema.RUNINFO, schema.CHECKPOINT, schema.THERMO)):
+            return "run"
+        if (p / schema.PREPARED).exists():
+            return "prepare"
+        return None
+
+    def refuse_kind(self, *refused: str) -> "RunDirectory":
+        """A RunDirectoryError when the directory holds one of ``refused`` (a sweep, a run, a prepared state)."""
+        held = self.kind()
+        if held in refused:
+            holds = {"sweep": f"a sweep ({schema.SWEEP_CONFIG}, {schema.SWEEP_POINTS}/)",
+                     "run": f"a run ({schema.RUNINFO}, {schema.CHECKPOINT}, {schema.THERMO})",
+                     "prepare": f"a prepared state ({schema.PREPARED}; run from it with --from "
+                                f"{str(self.path / schema.PREPARED)!r})"}[held]
+            raise RunDirectoryError(f"{self.what} {str(self.path)!r} already holds {holds}: it is not replaced; "
+                                    "give another --out")
+        return self
+
+    def check_no_links(self) -> None:
+        """Refuse a run file that is a symbolic link: writing it would write the file it names."""
+        for name in schema.RUN_FILES:
+            path = self.file(name)
+            if path.is_symlink():
+                raise RunDirectoryError(f"{self.what} {str(self.path)!r}: {name} is a symbolic link (to "
+                                        f"{os.readlink(path)!r}); densesusp does not write through links: remove it "
+                                        "or give another --out")
+
     # ------------------------------------------------------------------ stored run
     def has_run(self) -> bool:
         """Whether the directory holds a resumable run (a checkpoint and its run info)."""
@@ -134,7 +175,8 @@ class RunDirectory:
         try:
             tmp.write_text(text)
             tmp.replace(path)
-        except OSError as exc:
+        except OSError as exc:  # a full disk: no half-written .tmp left behind
+            tmp.unlink(missing_ok=True)
             raise with_filename(exc, path) from None
 
     # ------------------------------------------------------------------ lock
@@ -143,7 +185,14 @@ class RunDirectory:
         if fcntl is None:
             return self
         while True:
-            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:  # O_NOFOLLOW: a run.lock that is a symbolic link is refused, its target never written
+                fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+            except OSError as exc:
+                if exc.errno != errno.ELOOP:
+                    raise with_filename(exc, self.lock_path) from None
+                raise RunDirectoryError(f"{self.what} {str(self.path)!r}: {schema.LOCK} is a symbolic link (to "
+                                        f"{os.readlink(self.lock_path)!r}); densesusp does not write through links: "
+                                        "remove it or give another --out") from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as exc:
@@ -171,6 +220,11 @@ class RunDirectory:
             os.close(fd)
             raise
         self._lock_fd = fd
+        try:
+            self.check_no_links()
+        except RunDirectoryError:
+            self.release()
+            raise
         return self
 
     def release(self) -> None:

@@ -16,6 +16,10 @@ CHECKPOINT = "checkpoint.npz"  # the exact state (and last forces) to continue f
 LOCK = "run.lock"  # held (flock) by the process running in the directory; holds its PID
 PREPARED = "prepared.gsd"  # the amorphous start written by ``densesusp prepare``
 PREPARE_REPORT = "prepare.json"  # the amorphous check of the preparation
+SWEEP_CONFIG = "sweep.toml"  # a sweep directory: its resolved configuration
+SWEEP_POINTS = "points"  # a sweep directory: one run directory per point under it
+# the files a run writes in place (never through a symbolic link: rundir.RunDirectory.check_no_links)
+RUN_FILES = (CONFIG, RUNINFO, THERMO, TRAJECTORY, CHECKPOINT, PREPARED, PREPARE_REPORT)
 
 # ---------------------------------------------------------------------- GSD log keys (gsd.hoomd ``frame.log``)
 PREFIX = "densesusp"

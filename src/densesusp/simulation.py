@@ -36,6 +36,7 @@ from .progress import Progress
 from .rundir import RunDirectory, with_filename
 from .shear import make_protocol
 from .state import State
+from .validation import check_state
 
 CHECKPOINT = schema.CHECKPOINT
 CONFIG = schema.CONFIG
@@ -128,6 +129,7 @@ def run(config: RunConfig, out_dir: str | Path, from_state: str | Path | State |
     config.check_runnable()
     rundir = RunDirectory(out_dir).create()
     with rundir.locked():
+        rundir.refuse_kind("sweep", "prepare")  # a run never writes into a sweep or over a prepared state
         if rundir.recovered_pid:
             prepare_log(f"note: {rundir.path}: took over the lock of process {rundir.recovered_pid}, which is no "
                         "longer running")
@@ -164,6 +166,7 @@ def _run_locked(config, rundir: RunDirectory, from_state, progress: bool, log, a
             from .protocol import prepare
 
             state, _ = prepare(config, out, log=log, progress=progress)
+            check_state(state, "the prepared state", friction=config.model.friction)
         state.seed = config.system.seed
         # a start at rest gets the affine flow of the first step's rate, as LAMMPS's velocity ramp
         state.impose_shear_rate(make_protocol(config.shear).rate)
@@ -245,6 +248,7 @@ def _resume_plan(config: RunConfig, rundir: RunDirectory, from_state, log):
     # only the end and settings without effect on the results differ: those as given, the rest as stored
     config = stored.replace(**{k.replace(".", "__"): b for k, _, b in diff}) if diff else stored
     state = State.load(rundir.checkpoint_path)
+    check_state(state, f"checkpoint {str(rundir.checkpoint_path)!r}", friction=config.model.friction)
     forces = State.load_extra(rundir.checkpoint_path)
     if any(k in EXTEND_KEYS for k, _, _ in diff):
         start_step, start_strain = int(info["start_step"]), float(info.get("start_strain", 0.0))
@@ -272,7 +276,9 @@ def _show(value) -> str:
 def adopt_start(config: RunConfig, state: State, label: str, log, strict: bool = True) -> RunConfig:
     """The config with the start state's particle number and volume fraction (noted), or an InputError when the
     config cannot run that state. ``strict=False`` (a State handed in by code, e.g. an over-compressed test state):
-    a state the config cannot describe runs with a note, the config unchanged."""
+    a state the config cannot describe runs with a note, the config unchanged. Either way the state is first
+    checked (:func:`densesusp.validation.check_state`: finite, in its box, no overlap deeper than the model's)."""
+    check_state(state, label, friction=config.model.friction)
     n, phi = state.n, state.volume_fraction
     sys_ = config.system
     if n < 2:

@@ -92,11 +92,15 @@ class State:
         )
         for key, value in (extra or {}).items():
             payload[f"extra_{key}"] = np.asarray(value)
-        with open(tmp, "wb") as fh:
-            _write_npz(fh, payload)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "wb") as fh:
+                _write_npz(fh, payload)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except OSError as exc:  # a full disk: no half-written .tmp left behind, and the message names the file
+            tmp.unlink(missing_ok=True)
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
 
     @classmethod
     def load(cls, path: str | Path) -> "State":

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..box import LeesEdwardsBox
 from ..errors import InputError, NotComputedError
+from ..validation import check_lengths, check_points
 from .frame import Frame, frame_from_gsd, gsd_length, read_frames, resolve_trajectory
 
 
@@ -33,11 +34,19 @@ def _box_from(box) -> LeesEdwardsBox:
         return box
     if hasattr(box, "Lx") and hasattr(box, "xz"):  # freud.box.Box
         return LeesEdwardsBox.from_gsd([box.Lx, box.Ly, box.Lz, box.xy, box.xz, box.yz])
-    arr = np.asarray(box, dtype=np.float64).ravel()
+    try:
+        arr = np.asarray(box, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
     if arr.size == 6:
-        return LeesEdwardsBox.from_gsd(arr)
+        check_lengths(arr[:3], "box")
+        try:
+            return LeesEdwardsBox.from_gsd(arr)
+        except ValueError as exc:  # an xy or yz tilt, a non-finite xz
+            raise InputError(str(exc)) from None
     if arr.size in (1, 3):
         lengths = np.broadcast_to(arr, (3,))
+        check_lengths(lengths, "box")
         return LeesEdwardsBox(*map(float, lengths))
     raise InputError(f"box: expected a LeesEdwardsBox, a freud.box.Box, [Lx, Ly, Lz, xy, xz, yz], three lengths or "
                      f"one, got {box!r}")
@@ -51,9 +60,7 @@ def as_frame(system) -> Frame:
         return frame_from_gsd(system)
     if isinstance(system, (tuple, list)) and len(system) == 2:
         box = _box_from(system[0])
-        points = np.asarray(system[1], dtype=np.float64)
-        if points.ndim != 2 or points.shape[1] != 3:
-            raise InputError(f"points: expected an (N, 3) array, got shape {points.shape}")
+        points = check_points(system[1], "points", "point")
         return Frame(box.from_gsd_positions(points), box)
     raise InputError(f"system: expected a densesusp Frame, a gsd.hoomd.Frame or a (box, points) pair, "
                      f"got {type(system).__name__}")

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from .base import TrajectoryAnalysis
 from .bond_order import LayerBondOrder
 from .contacts import ContactNetwork
@@ -176,7 +177,8 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
     """
     traj = resolve_trajectory(path)
     out = Path(out_dir) if out_dir is not None else traj.parent / "analysis"
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"analyze: --out {str(out)!r} is a file, not a directory")
     ra = RunAnalysis(layer_tolerance=layer_tolerance, psi_mode=psi_mode, stress_threshold=stress_threshold,
                      stress_quantile=stress_quantile)
     bar = None
@@ -195,6 +197,7 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
     finally:
         if bar is not None:
             bar.close()
+    out.mkdir(parents=True, exist_ok=True)  # after the frames were read: a trajectory refused leaves nothing behind
     indices, n_total, per_frame, sums, tavg = ra.frames, ra.n_frames_total, ra.per_frame, ra.sums, ra.time_averaged
     nf = len(per_frame)
     frame, objs = ra.last

@@ -24,6 +24,7 @@ import numpy as np
 from .. import schema
 from ..box import LeesEdwardsBox
 from ..errors import InputError
+from ..validation import check_lengths, check_points
 
 #: relative tolerance on positions lying inside the box (round-off of float32 files)
 POSITION_TOLERANCE = 1e-4
@@ -48,6 +49,10 @@ class Frame:
 
     def __post_init__(self):
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float64).reshape(-1, 3)
+        check_lengths(self.box.lengths, "frame")
+        if not np.isfinite(self.box.strain):
+            raise InputError(f"frame: strain = {self.box.strain} is not finite")
+        check_points(self.positions, "frame", allow_empty=True)
         n = len(self.positions)
         if self.stress is not None:
             self.stress = np.ascontiguousarray(self.stress, dtype=np.float64).reshape(n, 9)
@@ -57,7 +62,7 @@ class Frame:
         if self.contacts is not None:
             self.contacts = np.ascontiguousarray(self.contacts, dtype=np.int64).reshape(-1, 2)
             if len(self.contacts) and (self.contacts.min() < 0 or self.contacts.max() >= n):
-                raise ValueError(f"frame.contacts: particle index out of range [0, {n})")
+                raise InputError(f"frame.contacts: particle index out of range [0, {n})")
         self._cache: dict = {}
 
     # ------------------------------------------------------------------ basics
@@ -172,11 +177,14 @@ def run_has_friction(run_dir) -> bool:
 
 # ---------------------------------------------------------------------- GSD
 def _check_box(box_arr) -> None:
+    if len(box_arr) != 6:
+        raise InputError(f"box: expected [Lx, Ly, Lz, xy, xz, yz], got {list(box_arr)}")
     lx, ly, lz, xy, xz, yz = (float(b) for b in box_arr)
-    if min(lx, ly, lz) <= 0:
-        raise ValueError(f"box: lengths must be positive, got {lx}, {ly}, {lz}")
+    check_lengths((lx, ly, lz), "frame")
+    if not np.isfinite(xz):
+        raise InputError(f"box: the xz tilt is {xz}, not finite")
     if xy != 0.0 or yz != 0.0:
-        raise ValueError(f"box: only an xz tilt is supported (simple shear), got xy={xy}, yz={yz}")
+        raise InputError(f"box: only an xz tilt is supported (simple shear), got xy={xy:g}, yz={yz:g}")
 
 
 def frame_from_gsd(gsd_frame, *, validate: bool = True) -> Frame:
@@ -190,20 +198,25 @@ def frame_from_gsd(gsd_frame, *, validate: bool = True) -> Frame:
     strain = None if strain is None else float(np.asarray(strain).ravel()[0])
     box = LeesEdwardsBox.from_gsd(box_arr, strain=strain)
     n = int(gsd_frame.particles.N)
+    if validate and n == 0:
+        raise InputError("the frame holds no particles (particles.N = 0)")
     tol = POSITION_TOLERANCE
     if schema.POSITION in log:
         pos = np.array(log[schema.POSITION], dtype=np.float64).reshape(n, 3)
         if validate:
+            check_points(pos, "frame", "position (log/particles/densesusp/position) of particle")
             lo = -tol * box.lengths
             hi = (1 + tol) * box.lengths
             bad = np.any((pos < lo) | (pos > hi), axis=1)
             if bad.any():
                 i = int(np.argmax(bad))
-                raise ValueError(f"position of particle {i} {pos[i]} outside the internal box [0, L) = {box.lengths}")
+                raise InputError(f"position of particle {i} {pos[i].tolist()} is outside the internal box [0, L) = "
+                                 f"{box.lengths.tolist()}")
         pos = box.wrap(pos)
     else:
         gpos = np.asarray(gsd_frame.particles.position, dtype=np.float64).reshape(n, 3)
         if validate:
+            check_points(gpos, "frame", "particles.position of particle")
             s_z = gpos[:, 2] / box.lz
             s_x = (gpos[:, 0] - box_arr[4] * box.lz * s_z) / box.lx  # the file's tilt, reduced or not
             s_y = gpos[:, 1] / box.ly
@@ -211,7 +224,8 @@ def frame_from_gsd(gsd_frame, *, validate: bool = True) -> Frame:
             bad = np.any(np.abs(frac) > 0.5 + tol, axis=1)
             if bad.any():
                 i = int(np.argmax(bad))
-                raise ValueError(f"GSD position of particle {i} {gpos[i]} outside the tilted box {box_arr.tolist()}")
+                raise InputError(f"GSD position of particle {i} {gpos[i].tolist()} is outside the tilted box "
+                                 f"{box_arr.tolist()}")
         pos = box.from_gsd_positions(gpos, float(box_arr[4]))
     stress = log.get(schema.STRESS)
     parts = {}
@@ -245,15 +259,23 @@ def read_frames(path, start: int = 0, stop: int | None = None, stride: int = 1, 
 
     path = Path(path)
     with open_gsd(path, require_frames=False) as traj:
-        for idx in range(*slice(start, stop, stride).indices(len(traj))):
-            yield frame_from_gsd(read_gsd_frame(traj, idx, path), validate=validate)
+        n = len(traj)
+        if n and not -n <= start < n:
+            raise InputError(f"trajectory {str(path)!r}: frame {start} does not exist ({n} frames: 0 .. {n - 1}, "
+                             "or -1 for the last)")
+        for idx in range(*slice(start, stop, stride).indices(n)):
+            try:
+                frame = frame_from_gsd(read_gsd_frame(traj, idx, path), validate=validate)
+            except InputError as exc:
+                raise InputError(f"trajectory {str(path)!r}: frame {idx}: {exc}") from None
+            yield frame
 
 
-def resolve_trajectory(path) -> Path:
-    """A run directory (holding trajectory.gsd) or a .gsd file → the .gsd path."""
+def resolve_trajectory(path, command: str = "analyze") -> Path:
+    """A run directory (holding trajectory.gsd) or a .gsd file → the .gsd path; ``command`` opens the message."""
     p = Path(path)
     if p.is_dir():
         p = p / schema.TRAJECTORY
     if not p.is_file():
-        raise InputError(f"analyze: no trajectory at {p} (give a run directory or a .gsd file)")
+        raise InputError(f"{command}: no trajectory at {p} (give a run directory or a .gsd file)")
     return p

@@ -21,6 +21,7 @@ from .. import schema
 from ..box import LeesEdwardsBox
 from ..errors import InputError
 from ..state import State
+from ..validation import check_frame_attributes
 
 PREFIX = schema.PREFIX
 
@@ -160,11 +161,12 @@ def state_from_frame(frame) -> State:
 
 
 def read_state(path: str | Path, frame: int = -1, what: str = "trajectory") -> State:
-    """The State of frame ``frame`` (default the last) of a GSD file; a file that is no usable state is an
-    InputError naming it."""
+    """The State of frame ``frame`` (default the last) of a GSD file; a file that is no usable state (or holds what
+    densesusp does not model: diameters other than 1, several types, 2D) is an InputError naming it."""
     with open_gsd(path, what) as f:
         gsd_frame = read_gsd_frame(f, frame, path, what)
+        check_frame_attributes(gsd_frame, f"{what} {str(path)!r}")
         try:
             return state_from_frame(gsd_frame)
-        except (ValueError, KeyError) as exc:  # a box with xy/yz tilt, arrays of the wrong shape
+        except (ValueError, KeyError, TypeError) as exc:  # a box with xy/yz tilt, arrays of the wrong shape
             raise InputError(f"{what} {str(path)!r}: frame {frame} is not a state densesusp can run ({exc})") from exc

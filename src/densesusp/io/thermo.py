@@ -62,8 +62,12 @@ def truncate_after(path: Path, step: int) -> None:
         except ValueError:
             continue
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(b"".join(line + b"\n" for line in keep))  # no header left: empty, the writer starts anew
-    tmp.replace(path)
+    try:
+        tmp.write_bytes(b"".join(line + b"\n" for line in keep))  # no header left: empty, the writer starts anew
+        tmp.replace(path)
+    except OSError as exc:  # a full disk: no half-written .tmp left behind, and the message names the table
+        tmp.unlink(missing_ok=True)
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
 
 
 def read_thermo(path: str | Path) -> dict[str, np.ndarray]:

@@ -112,7 +112,7 @@ def _read(run_dir: Path, frame: int):
     from ..analysis.frame import resolve_trajectory
     from ..analysis.frame import gsd_length, read_frames
 
-    traj = resolve_trajectory(run_dir)
+    traj = resolve_trajectory(run_dir, "view")
     n = gsd_length(traj)
     if not -n <= frame < n:
         raise InputError(f"view --frame {frame}: {traj} has {n} frame(s) (0 … {n - 1}, or negative from the end)")

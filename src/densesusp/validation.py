@@ -1,0 +1,184 @@
+"""One validation of every start state and of every array handed to the analysis layer, before any kernel sees it.
+
+A run's start state comes from a GSD frame (``--from``), a checkpoint (``checkpoint.npz``, a resume), the
+preparation or the Python API; whatever its source, :func:`check_state` refuses, with an
+:class:`~densesusp.errors.InputError` naming the source, the quantity and the particle or pair:
+
+- a box that is not finite and positive (zero volume included) and a strain that is not finite;
+- positions, velocities or angular velocities that are not finite (NaN, inf), or a time that is not finite;
+- positions more than one box length outside ``[0, L)`` (a checkpoint is written wrapped; HOOMD frames are refused
+  by the GSD reader when outside the tilted box); the rest are wrapped into the box (an in-box position is left
+  bit for bit unchanged, so resumed runs stay exact);
+- a step < 0; contact pairs with an index outside ``[0, N)``, ``i >= j``, or non-finite springs;
+- two spheres overlapping deeper than the model produces: the centre distance ``r < 1 − δ_max`` with
+  ``δ_max`` = :data:`MAX_OVERLAP_FRICTION` (0.2 d: frictional contacts reach 9–14 % at γ̇ = 10, shared/MODEL.md,
+  Forces 5) or :data:`MAX_OVERLAP` without friction (0.1 d: the Yukawa force A e^(κδ) is then already 2e7 kT/d;
+  deeper, the first step blows up and would be blamed on the timestep).
+
+:func:`check_frame_attributes` refuses what a GSD frame can hold but densesusp does not model (diameters other
+than 1, several particle types, a 2D system), and :func:`check_points` / :func:`check_lengths` the arrays and
+boxes of the analysis API. Overlaps are found with a k-d tree (scipy) over the particles and their Lees–Edwards
+images across the z faces, so the search is exact at any strain.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+
+MAX_OVERLAP = 0.1  # d, without friction
+MAX_OVERLAP_FRICTION = 0.2  # d, with frictional contacts
+DIAMETER_TOLERANCE = 1e-6
+
+
+def _first_bad(arr: np.ndarray) -> int:
+    return int(np.flatnonzero(~np.all(np.isfinite(arr.reshape(len(arr), -1)), axis=1))[0])
+
+
+def check_lengths(lengths, what: str) -> None:
+    """Box lengths finite and > 0 (the volume positive)."""
+    lx, ly, lz = (float(v) for v in lengths)
+    if not (np.all(np.isfinite([lx, ly, lz])) and min(lx, ly, lz) > 0):
+        raise InputError(f"{what}: the box {lx:g} x {ly:g} x {lz:g} is not allowed: its lengths must be finite "
+                         "and > 0 (a positive volume)")
+
+
+def check_points(points, what: str, name: str = "position of particle", allow_empty: bool = False) -> np.ndarray:
+    """An (N, 3) float64 array of finite values with N >= 1 (the first bad particle named)."""
+    try:
+        arr = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what}: not an (N, 3) array of numbers ({exc})") from None
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InputError(f"{what}: expected an (N, 3) array, got shape {arr.shape}")
+    if len(arr) == 0 and not allow_empty:
+        raise InputError(f"{what}: no particles (an array of shape {arr.shape}); give at least one point")
+    if not np.all(np.isfinite(arr)):
+        i = _first_bad(arr)
+        raise InputError(f"{what}: {name} {i} is {arr[i].tolist()}, not finite (NaN or inf); give finite "
+                         "coordinates")
+    return arr
+
+
+def check_frame_attributes(frame, what: str) -> None:
+    """A ``gsd.hoomd.Frame`` densesusp can model: 3D, one particle type, diameter 1."""
+    dims = int(getattr(frame.configuration, "dimensions", 3) or 3)
+    if dims != 3:
+        raise InputError(f"{what}: configuration.dimensions = {dims} is not allowed: densesusp models 3D "
+                         "suspensions only")
+    types = list(getattr(frame.particles, "types", None) or ["A"])
+    typeid = getattr(frame.particles, "typeid", None)
+    if len(types) > 1 and typeid is not None and len(np.unique(typeid)) > 1:
+        raise InputError(f"{what}: particles.types = {types} with {len(np.unique(typeid))} types in use is not "
+                         "allowed: densesusp models one kind of sphere (every particle the same)")
+    diameter = getattr(frame.particles, "diameter", None)
+    if diameter is not None and len(diameter):
+        d = np.asarray(diameter, dtype=np.float64)
+        bad = np.flatnonzero(~(np.abs(d - 1.0) <= DIAMETER_TOLERANCE))
+        if len(bad):
+            i = int(bad[0])
+            raise InputError(f"{what}: particles.diameter of particle {i} is {d[i]:g} ({len(bad)} particles not "
+                             "1) is not allowed: densesusp models spheres of diameter d = 1 (lengths in units of d)")
+
+
+def check_state(state, what: str, friction: bool | None = None) -> None:
+    """Refuse a state no engine may be started with (see the module docstring); wraps positions into the box.
+
+    ``friction``: the run's model.friction (which overlap it allows); None skips the overlap test."""
+    box = state.box
+    check_lengths((box.lx, box.ly, box.lz), what)
+    if not np.isfinite(box.strain):
+        raise InputError(f"{what}: strain = {box.strain} is not finite; give a state with a finite strain")
+    for name, v in (("time", state.time), ("shear_rate", state.shear_rate)):
+        if not np.isfinite(v):
+            raise InputError(f"{what}: {name} = {v} is not finite")
+    if int(state.step) < 0:
+        raise InputError(f"{what}: step = {int(state.step)} is not allowed: a state's step is >= 0")
+    n = state.n
+    if n == 0:
+        raise InputError(f"{what}: the state holds no particles")
+    for name in ("positions", "velocities", "omegas"):
+        arr = getattr(state, name)
+        if not np.all(np.isfinite(arr)):
+            i = _first_bad(arr)
+            label = {"positions": "position", "velocities": "velocity", "omegas": "angular velocity (omega)"}[name]
+            raise InputError(f"{what}: the {label} of particle {i} is {arr[i].tolist()}, not finite; give a state "
+                             "with finite positions, velocities and angular velocities")
+    lengths = box.lengths
+    outside = np.any((state.positions < -lengths) | (state.positions >= 2 * lengths), axis=1)
+    if outside.any():
+        i = int(np.flatnonzero(outside)[0])
+        raise InputError(f"{what}: particle {i} at {state.positions[i].tolist()} is outside the box [0, L) = "
+                         f"{lengths.tolist()} by more than one box length ({int(outside.sum())} particles); give "
+                         "positions inside the box")
+    box.wrap(state.positions, state.velocities, state.shear_rate)
+    _check_contacts(state, what)
+    if friction is not None:
+        check_overlaps(state.positions, box, what, MAX_OVERLAP_FRICTION if friction else MAX_OVERLAP,
+                       "with friction" if friction else "without friction")
+
+
+def _check_contacts(state, what: str) -> None:
+    pairs, springs = state.contact_pairs, state.contact_springs
+    if len(pairs) != len(springs):
+        raise InputError(f"{what}: {len(pairs)} contact pairs but {len(springs)} contact springs")
+    if not len(pairs):
+        return
+    bad = np.flatnonzero((pairs[:, 0] < 0) | (pairs[:, 1] >= state.n) | (pairs[:, 0] >= pairs[:, 1]))
+    if len(bad):
+        k = int(bad[0])
+        raise InputError(f"{what}: contact pair {k} is ({int(pairs[k, 0])}, {int(pairs[k, 1])}), not allowed: "
+                         f"contact indices i < j in [0, {state.n}) (N = {state.n})")
+    if not np.all(np.isfinite(springs)):
+        k = _first_bad(springs)
+        raise InputError(f"{what}: the spring of contact pair {k} is {springs[k].tolist()}, not finite")
+
+
+def check_overlaps(positions: np.ndarray, box, what: str, max_overlap: float, model: str = "") -> None:
+    """Refuse two spheres whose centre distance is below ``1 − max_overlap`` (internal positions in [0, L))."""
+    pair = deepest_pair(positions, box, 1.0 - max_overlap)
+    if pair is None:
+        return
+    i, j, r = pair
+    raise InputError(f"{what}: particles {i} and {j} overlap by {1.0 - r:.3g} d (centre distance {r:.3g} d); the "
+                     f"model {model + ' ' if model else ''}allows overlaps up to {max_overlap:g} d: give a state "
+                     "without such overlaps (densesusp prepare builds one)")
+
+
+def deepest_pair(positions: np.ndarray, box, cutoff: float):
+    """(i, j, r) of the closest pair with centre distance r < ``cutoff`` under Lees–Edwards images, or None."""
+    from scipy.spatial import cKDTree
+
+    n = len(positions)
+    if n < 2 or cutoff <= 0:
+        return None
+    rc = float(cutoff)
+    lx, ly, lz = box.lx, box.ly, box.lz
+    pos = positions
+    low, high = np.flatnonzero(pos[:, 2] < rc), np.flatnonzero(pos[:, 2] >= lz - rc)
+    up = pos[low] + np.array([box.shift, 0.0, lz])  # the image above the top face of a particle near the bottom
+    down = pos[high] - np.array([box.shift, 0.0, lz])
+    pts = np.concatenate([pos, up, down])
+    ids = np.concatenate([np.arange(n), low, high])
+    pts[:, 0] %= lx
+    pts[:, 1] %= ly
+    pts[:, 2] += rc  # z in [0, lz + 2 rc); the period below leaves a gap of 2 rc: no false neighbour across it
+    pts[:, 0] = np.where(pts[:, 0] >= lx, 0.0, pts[:, 0])
+    pts[:, 1] = np.where(pts[:, 1] >= ly, 0.0, pts[:, 1])
+    tree = cKDTree(pts, boxsize=[lx, ly, lz + 4 * rc])
+    found = tree.query_pairs(rc, output_type="ndarray")
+    if not len(found):
+        return None
+    a, b = ids[found[:, 0]], ids[found[:, 1]]
+    keep = a != b
+    if not keep.any():
+        return None
+    found, a, b = found[keep], a[keep], b[keep]
+    d = pts[found[:, 1]] - pts[found[:, 0]]
+    d[:, 0] -= lx * np.round(d[:, 0] / lx)
+    d[:, 1] -= ly * np.round(d[:, 1] / ly)
+    r = np.sqrt(np.einsum("ij,ij->i", d, d))
+    k = int(np.argmin(r))
+    i, j = sorted((int(a[k]), int(b[k])))
+    return i, j, float(r[k])
