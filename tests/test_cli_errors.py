@@ -455,3 +455,35 @@ def test_full_disk_on_resume_names_thermo_csv_and_leaves_no_tmp(files, tmp_path,
     assert lines[-1].startswith("densesusp: error:") and "ENOSPC" in lines[-1] and "thermo.csv" in lines[-1], err
     assert not os.path.lexists(run / "thermo.csv.tmp")
     assert not (run / "run.lock").exists()
+
+
+@pytest.mark.parametrize("command", ["run", "prepare"])
+def test_sigterm_during_preparation_stops_cleanly(command, files, tmp_path):
+    """SIGTERM while the start state is prepared (before any checkpoint): exit 143, one line saying to run the
+    command again, and run.lock released (it was left behind, with no message)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "p"
+    argv = [sys.executable, "-m", "densesusp.cli", command, files["cfg"], "--out", str(out), "--quiet",
+            "--set", "prepare.melt_time=30"]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path), NUMBA_NUM_THREADS="1")
+    proc = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, env=env)
+    seen = []
+    for line in proc.stderr:  # the preparation has begun once it names its start
+        seen.append(line)
+        if line.startswith("prepare:"):
+            break
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    rest = proc.stderr.read()
+    rc = proc.wait(timeout=120)
+    err = "".join(seen) + rest
+    assert rc == 128 + signal.SIGTERM, err
+    assert "Traceback" not in err, err
+    last = [line for line in rest.splitlines() if line.strip()]
+    assert len(last) == 1 and "stopped by SIGTERM during the preparation" in last[0], err
+    assert "run the same command again" in last[0]
+    assert not (out / "run.lock").exists()

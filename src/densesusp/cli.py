@@ -138,12 +138,14 @@ def cmd_run(args) -> int:
 def cmd_prepare(args) -> int:
     from .protocol import prepare
     from .rundir import RunDirectory
+    from .simulation import interrupt_on_signals
 
     cfg = _load(args)
     with RunDirectory(args.out, "output directory").create().locked() as out:
         out.refuse_kind("run", "sweep", "prepare")  # never replaces a run's, a sweep's or an earlier prepared.gsd
         _compile_note(cfg)  # after the directory's checks: a refused --out prints only its error
-        prepare(cfg, args.out, log=_log, progress=not args.quiet)
+        with interrupt_on_signals("the preparation"):
+            prepare(cfg, args.out, log=_log, progress=not args.quiet)
     _log(f"prepared state: {Path(args.out) / 'prepared.gsd'}")
     return 0
 

@@ -165,7 +165,8 @@ def _run_locked(config, rundir: RunDirectory, from_state, progress: bool, log, a
         if from_state is None:
             from .protocol import prepare
 
-            state, _ = prepare(config, out, log=log, progress=progress)
+            with interrupt_on_signals("the preparation"):
+                state, _ = prepare(config, out, log=log, progress=progress)
             check_state(state, "the prepared state", friction=config.model.friction)
         state.seed = config.system.seed
         # a start at rest gets the affine flow of the first step's rate, as LAMMPS's velocity ramp
@@ -336,6 +337,33 @@ class _stop_on_signals:
             for sig in self.SIGNALS:
                 self.previous[sig] = signal.signal(sig, self._handle)
         return self.caught
+
+    def __exit__(self, *exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
+class interrupt_on_signals:
+    """While a stage that keeps no checkpoint runs (the preparation): SIGTERM (and Ctrl-C) stop it at once with a
+    :class:`RunInterrupted` saying to run the command again (the preparation is set by the config alone, so it
+    starts over and gives the same state); the caller's ``with`` blocks release the run directory's lock."""
+
+    def __init__(self, what: str):
+        self.what = what
+        self.previous = {}
+
+    def _handle(self, signum, frame):
+        name = signal.Signals(signum).name
+        raise RunInterrupted(f"stopped by {name} during {self.what}, before the shear run (no checkpoint yet); run "
+                             "the same command again to start over (the preparation is set by the config: the "
+                             "same state)", signum)
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in _stop_on_signals.SIGNALS:
+                self.previous[sig] = signal.signal(sig, self._handle)
+        return self
 
     def __exit__(self, *exc):
         for sig, handler in self.previous.items():
