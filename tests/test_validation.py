@@ -149,3 +149,36 @@ def test_step_count_bound_and_kT():
     with pytest.raises(ds.ConfigError, match="model.kT"):
         ds.RunConfig().replace(model__kT=0.0)
     assert ds.RunConfig().replace(model__brownian=False).model.kT == 1.0
+
+
+def test_half_written_thermo_is_read_to_its_last_complete_row_with_a_note(tmp_path, capsys):
+    """A thermo.csv cut inside its 9th row (strain 0.009) of a run whose trajectory reaches strain 0.02: read up
+    to row 8 (strain 0.008, no row of cut numbers), and analyze (stderr and summary.json) and plot say so."""
+    import json
+
+    from conftest import TINY_RUN_TOML
+
+    from densesusp import cli
+    from densesusp.analysis.rheology import thermo_note
+    from densesusp.io.thermo import cut_rows, read_thermo
+
+    (tmp_path / "c.toml").write_text(TINY_RUN_TOML + "trajectory_every = 50\ncheckpoint_every = 50\n")
+    run = tmp_path / "r"
+    assert cli.main(["run", str(tmp_path / "c.toml"), "--out", str(run), "--quiet"]) == 0
+    whole = read_thermo(run / "thermo.csv")
+    assert thermo_note(run) is None  # a whole table: nothing to say
+    lines = (run / "thermo.csv").read_bytes().split(b"\n")
+    (run / "thermo.csv").write_bytes(b"\n".join(lines[:9]) + b"\n" + lines[9][: len(lines[9]) // 2])
+    t = read_thermo(run / "thermo.csv")
+    assert cut_rows(run / "thermo.csv") == 1 and len(t["step"]) == 8
+    assert np.array_equal(t["viscosity"], whole["viscosity"][:8]) and t["strain"][-1] == pytest.approx(0.008)
+    capsys.readouterr()
+    assert cli.main(["plot", str(run)]) == 0
+    err = capsys.readouterr().err
+    assert "thermo.csv ends at strain 0.008" in err and "trajectory.gsd reaches strain 0.02" in err, err
+    assert cli.main(["analyze", str(run)]) == 0
+    err = capsys.readouterr().err
+    assert "note: thermo.csv ends at strain 0.008" in err and "1 row(s) cut" in err, err
+    summary = json.loads((run / "analysis" / "summary.json").read_text())
+    assert "trajectory.gsd reaches strain 0.02" in summary["thermo_incomplete"]
+    assert summary["rheology"]["strain_window"][1] == pytest.approx(0.008)

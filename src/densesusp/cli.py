@@ -182,14 +182,23 @@ def _check_run_directory(path: Path, what: str = "run directory") -> Path:
     thermo = path / "thermo.csv"
     if not thermo.is_file():
         raise InputError(f"{what} {str(path)!r} holds no thermo.csv: give a directory written by densesusp run")
-    with open(thermo, "rb") as fh:
-        rows = sum(1 for line in fh if line.strip())
-    if rows < 2:
+    from .io.thermo import read_thermo
+
+    try:
+        rows = len(next(iter(read_thermo(thermo).values()), []))  # complete rows (a cut last one left out)
+    except (StopIteration, ValueError):
+        rows = 0
+    if rows < 1:
         raise InputError(f"{what} {str(path)!r}: thermo.csv has no samples yet (a run shorter than "
                          "run.sample_every, or stopped before its first sample); run it longer first")
     if not (path / "config.toml").is_file():
         raise InputError(f"{what} {str(path)!r} holds no config.toml: give a directory written by densesusp run")
     RunConfig.load(path / "config.toml")
+    from .analysis.rheology import thermo_note
+
+    note = thermo_note(path)
+    if note:
+        _log(f"note: {path}: {note}")
     return path
 
 

@@ -35,7 +35,7 @@ from .domains import KINDS as DOMAIN_KINDS
 from .domains import LayerDomains
 from .local_density import LocalVolumeFraction, histogram_modes
 from .pair_correlation import RDF3D, InLayerRDF
-from .rheology import Rheology
+from .rheology import Rheology, thermo_note
 from .steinhardt import SteinhardtOrder
 from .structure_factor import StructureFactor
 from .stress import StressLocalisation, TimeAveragedStress
@@ -252,6 +252,10 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
                                            "quantile_threshold": ta.quantile_threshold}
     thermo = traj.parent / "thermo.csv"
     if thermo.is_file():
+        note = thermo_note(traj.parent)
+        if note:
+            summary["notes"].append(note)
+            summary["thermo_incomplete"] = note
         try:
             rh = Rheology(window=strain_window).compute(thermo)
             summary["rheology"] = {"steady_state_strain": rh.steady_state_strain, "strain_window": rh.strain_window,

@@ -8,6 +8,8 @@
   ``SE = std(block means, ddof=1) / sqrt(n_blocks)`` (correlated samples: blocks longer than the correlation).
 - :class:`Rheology` applies these to the viscosity (and any column) over a strain window: the last Δγ
   (default 5, the paper's) of the run, or from the detected steady state when the run is shorter.
+- :func:`thermo_note` says when a run's thermo.csv is incomplete: a row cut while being written (left out by
+  ``read_thermo``), or a table that ends well before the trajectory (the strain of both last entries stated).
 - :func:`with_nonbrownian_viscosity` adds ``viscosity_nonbrownian`` = (σ_xz − σ_xz^B)/(η0 γ̇): the viscosity
   without the Brownian pair virial. That virial has zero mean — the Brownian force of step n is drawn independently
   of the positions r^n it is multiplied with, at rest and under shear — so both estimate the same η, but its
@@ -23,7 +25,47 @@ from pathlib import Path
 import numpy as np
 
 from .base import Compute, Result, computed
-from ..io.thermo import read_thermo  # noqa: F401  (re-exported: the analysis API reads thermo tables)
+from .. import schema
+from ..io.thermo import cut_rows, read_thermo  # read_thermo re-exported: the analysis API reads thermo tables
+
+
+def thermo_note(run_dir) -> str | None:
+    """One line when ``run_dir/thermo.csv`` is incomplete (a cut last row, or it stops more than a sample interval
+    before the last trajectory frame), naming the strain it reaches and the trajectory's; None when it is whole."""
+    run_dir = Path(run_dir)
+    path = run_dir / schema.THERMO
+    try:
+        cut, t = cut_rows(path), read_thermo(path)
+    except (OSError, StopIteration, ValueError):
+        return None
+    steps, strains = t.get("step", np.zeros(0)), t.get("strain", np.zeros(0))
+    if not len(steps):
+        return None
+    traj_step = traj_strain = None
+    if (run_dir / schema.TRAJECTORY).is_file():
+        import gsd.hoomd
+
+        try:
+            with gsd.hoomd.open(str(run_dir / schema.TRAJECTORY), "r") as fh:
+                if len(fh):
+                    last = fh[-1]
+                    traj_step = int(last.configuration.step)
+                    log = last.log or {}
+                    traj_strain = float(np.ravel(log[schema.STRAIN])[0]) if schema.STRAIN in log else None
+        except (RuntimeError, OSError, KeyError, ValueError):
+            pass
+    interval = float(np.median(np.diff(steps))) if len(steps) > 1 else 1.0
+    behind = traj_step is not None and traj_step - steps[-1] > interval
+    if not cut and not behind:
+        return None
+    said = f"thermo.csv ends at strain {strains[-1]:.4g} (step {int(steps[-1])}, its last complete row)"
+    if cut:
+        said += f"; {cut} row(s) cut while being written are left out"
+    if behind:
+        where = f"strain {traj_strain:.4g}, " if traj_strain is not None else ""
+        said += (f"; trajectory.gsd reaches {where}step {traj_step}: the rheology covers the run only up to strain "
+                 f"{strains[-1]:.4g}")
+    return said + " (an interrupted write? run the run again to resume it)"
 
 
 def with_nonbrownian_viscosity(thermo: dict) -> dict:

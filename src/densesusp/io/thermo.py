@@ -70,12 +70,31 @@ def truncate_after(path: Path, step: int) -> None:
         raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
 
 
-def read_thermo(path: str | Path) -> dict[str, np.ndarray]:
-    """thermo.csv as a dict of float columns (non-numeric or missing cells are NaN; ``pandas.read_csv`` works too)."""
+def _complete_rows(path: str | Path) -> tuple[list[str], list[list[str]], int]:
+    """(header, the complete rows, how many cut rows were left out): a row is complete when its line ends in ``\n``
+    and it has a cell per column (a write cut by a kill or a full disk leaves a shorter last line)."""
     with open(path, newline="") as fh:
-        reader = csv.reader(fh)
-        header = [h.strip() for h in next(reader)]
-        rows = [r for r in reader if r]
+        text = fh.read()
+    lines = text.split("\n")
+    cut = 1 if lines and lines[-1] else 0  # the text after the last newline: a row being written
+    lines = lines[:-1]
+    if not lines:
+        raise StopIteration(f"thermo table {str(path)!r} has no header row")
+    header = [h.strip() for h in next(csv.reader([lines[0]]))]
+    rows = [r for r in csv.reader(lines[1:]) if r]
+    complete = [r for r in rows if len(r) >= len(header)]
+    return header, complete, cut + len(rows) - len(complete)
+
+
+def cut_rows(path: str | Path) -> int:
+    """How many rows of thermo.csv were cut while being written (left out by :func:`read_thermo`)."""
+    return _complete_rows(path)[2]
+
+
+def read_thermo(path: str | Path) -> dict[str, np.ndarray]:
+    """thermo.csv as a dict of float columns, up to its last complete row (:func:`cut_rows` says how many were cut;
+    non-numeric cells are NaN; ``pandas.read_csv`` works too)."""
+    header, rows, _ = _complete_rows(path)
     data = np.full((len(rows), len(header)), np.nan)
     for k, row in enumerate(rows):
         for c, cell in enumerate(row[: len(header)]):
