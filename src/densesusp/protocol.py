@@ -153,10 +153,15 @@ def prepare(config: RunConfig, out_dir: str | Path | None = None, log=print, pro
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "prepare.json").write_text(json.dumps(report, indent=2))
-        writer = TrajectoryWriter(out / "prepared.gsd")
-        writer.write(state, 0.0)
-        writer.close()
+        target = out / "prepare.json"
+        try:  # a full disk reports no file name: name it
+            target.write_text(json.dumps(report, indent=2))
+            target = out / "prepared.gsd"
+            writer = TrajectoryWriter(target)
+            writer.write(state, 0.0)
+            writer.close()
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror or str(exc), str(exc.filename or target)) from None
     if not report["amorphous"]:
         advice = ("start at random (prepare.start = \"random\") or melt longer (prepare.melt_time)"
                   if p.start == "fcc" else f"the quench crystallised {attempts} random starts: raise prepare.attempts "

@@ -13,9 +13,12 @@ on a directory that holds a checkpoint
 - *refuses* any other change (and a different ``--from``), naming the keys and both values.
 
 A new run ``--from`` a state adopts the state's particle number and volume fraction (saying so, and writing them
-to config.toml) or refuses a state the config cannot run. SIGTERM (and Ctrl-C) stop the native engine at the next
+to config.toml) or refuses a state the config cannot run. Every start state (``--from``, the checkpoint resumed,
+the prepared state, a State from code) is first checked by :func:`densesusp.validation.check_state`, so no engine
+is entered with a state that would crash it. SIGTERM (and Ctrl-C) stop the native engine at the next
 step with a checkpoint (:class:`~densesusp.errors.RunInterrupted`); the resumed run then continues from that step
-(its neighbour list is rebuilt there, so it agrees with an uninterrupted run to round-off, not bit for bit).
+(its neighbour list is rebuilt there, so it agrees with an uninterrupted run to round-off, not bit for bit). During
+the preparation (no checkpoint yet) they stop at once, with the same one line and the lock released.
 """
 
 from __future__ import annotations
