@@ -182,3 +182,16 @@ def test_half_written_thermo_is_read_to_its_last_complete_row_with_a_note(tmp_pa
     summary = json.loads((run / "analysis" / "summary.json").read_text())
     assert "trajectory.gsd reaches strain 0.02" in summary["thermo_incomplete"]
     assert summary["rheology"]["strain_window"][1] == pytest.approx(0.008)
+
+
+def test_round_off_outside_the_box_is_left_bit_for_bit():
+    """An engine's wrap can leave x = -1e-17 or a hair below L: a resumed checkpoint must be used as it is."""
+    st = fcc_lattice_state(108, 0.5, 1)
+    st.positions[0, 0] = -1e-17
+    st.positions[1, 2] = np.nextafter(st.box.lz, 0.0)
+    st.box.strain = 0.1
+    before = st.positions.copy()
+    st.positions[2] += [st.box.shift, 0.0, st.box.lz]  # its Lees-Edwards image one box up: wrapped back
+    check_state(st, "test")  # (the strain makes the lattice overlap across the z face: no overlap test here)
+    assert st.positions[0, 0] == -1e-17 and st.positions[1, 2] == before[1, 2]
+    assert np.allclose(st.positions[2], before[2])

@@ -7,8 +7,8 @@ preparation or the Python API; whatever its source, :func:`check_state` refuses,
 - a box that is not finite and positive (zero volume included) and a strain that is not finite;
 - positions, velocities or angular velocities that are not finite (NaN, inf), or a time that is not finite;
 - positions more than one box length outside ``[0, L)`` (a checkpoint is written wrapped; HOOMD frames are refused
-  by the GSD reader when outside the tilted box); the rest are wrapped into the box (an in-box position is left
-  bit for bit unchanged, so resumed runs stay exact);
+  by the analysis reader when outside the tilted box); the rest are wrapped into the box, except those within
+  round-off (:data:`WRAP_SLACK`) of it, which are left bit for bit as they are (resumed runs stay exact);
 - a step < 0; contact pairs with an index outside ``[0, N)``, ``i >= j``, or non-finite springs;
 - two spheres overlapping deeper than the model produces: the centre distance ``r < 1 − δ_max`` with
   ``δ_max`` = :data:`MAX_OVERLAP_FRICTION` (0.2 d: frictional contacts reach 9–14 % at γ̇ = 10, shared/MODEL.md,
@@ -30,6 +30,7 @@ from .errors import InputError
 MAX_OVERLAP = 0.1  # d, without friction
 MAX_OVERLAP_FRICTION = 0.2  # d, with frictional contacts
 DIAMETER_TOLERANCE = 1e-6
+WRAP_SLACK = 1e-9  # relative: positions this close outside [0, L) are round-off, left as they are
 
 
 def _first_bad(arr: np.ndarray) -> int:
@@ -112,7 +113,14 @@ def check_state(state, what: str, friction: bool | None = None) -> None:
         raise InputError(f"{what}: particle {i} at {state.positions[i].tolist()} is outside the box [0, L) = "
                          f"{lengths.tolist()} by more than one box length ({int(outside.sum())} particles); give "
                          "positions inside the box")
-    box.wrap(state.positions, state.velocities, state.shear_rate)
+    # wrap only what lies outside the box beyond round-off: an engine's own wrap leaves e.g. -1e-17, and a resumed
+    # run must see its checkpoint bit for bit
+    slack = WRAP_SLACK * lengths
+    rows = np.flatnonzero(np.any((state.positions < -slack) | (state.positions >= lengths + slack), axis=1))
+    if len(rows):
+        pos, vel = state.positions[rows], state.velocities[rows]
+        box.wrap(pos, vel, state.shear_rate)
+        state.positions[rows], state.velocities[rows] = pos, vel
     _check_contacts(state, what)
     if friction is not None:
         check_overlaps(state.positions, box, what, MAX_OVERLAP_FRICTION if friction else MAX_OVERLAP,
