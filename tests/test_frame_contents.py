@@ -101,9 +101,10 @@ def _lean_run_directory(path, groups=("positions",), friction=False):
         st.box.strain += 0.01
         w.write(st, 1.0, particle, contacts)
     w.close()
-    t = ThermoWriter(path / schema.THERMO)
+    t = ThermoWriter(path / schema.THERMO)  # the samples up to the last frame (step 7510, strain 0.751)
     for k in range(1, 21):
-        t.write({"step": 10 * k, "time": 1e-3 * k, "strain": 1e-3 * k, "dt": 1e-4, "viscosity": 9.0 + 0.1 * k,
+        t.write({"step": 7310 + 10 * k, "time": 0.731 + 1e-3 * k, "strain": 0.731 + 1e-3 * k, "dt": 1e-4,
+                 "viscosity": 9.0 + 0.1 * k,
                  "viscosity_r": 10.0 + 0.1 * k, "sigma_xz": 9.0, "pressure": 20.0, "temperature": 1.0})
     t.close()
     return path

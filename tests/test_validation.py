@@ -195,3 +195,20 @@ def test_round_off_outside_the_box_is_left_bit_for_bit():
     check_state(st, "test")  # (the strain makes the lattice overlap across the z face: no overlap test here)
     assert st.positions[0, 0] == -1e-17 and st.positions[1, 2] == before[1, 2]
     assert np.allclose(st.positions[2], before[2])
+
+
+def test_a_failed_preparation_may_be_redone_in_place_a_good_one_is_kept(tmp_path):
+    import json
+
+    from densesusp.errors import RunDirectoryError
+    from densesusp.rundir import RunDirectory
+
+    d = tmp_path / "p"
+    d.mkdir()
+    (d / "prepared.gsd").write_bytes(b"x")
+    (d / "prepare.json").write_text(json.dumps({"amorphous": False}))
+    assert RunDirectory(d).kind() is None
+    RunDirectory(d).refuse_kind("prepare")
+    (d / "prepare.json").write_text(json.dumps({"amorphous": True}))
+    with pytest.raises(RunDirectoryError, match="holds a prepared state"):
+        RunDirectory(d).refuse_kind("prepare")

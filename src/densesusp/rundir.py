@@ -109,13 +109,19 @@ class RunDirectory:
     # ------------------------------------------------------------------ what the directory holds
     def kind(self) -> str | None:
         """What the directory already holds: ``"sweep"`` (sweep.toml or points/), ``"run"`` (run.json,
-        checkpoint.npz or thermo.csv), ``"prepare"`` (prepared.gsd alone), or None (new or empty)."""
+        checkpoint.npz or thermo.csv), ``"prepare"`` (prepared.gsd alone, unless prepare.json says it failed the
+        amorphous check: that one may be prepared again), or None (new or empty)."""
         p = self.path
         if (p / schema.SWEEP_CONFIG).exists() or (p / schema.SWEEP_POINTS).is_dir():
             return "sweep"
         if any((p / name).exists() for name in (schema.RUNINFO, schema.CHECKPOINT, schema.THERMO)):
             return "run"
         if (p / schema.PREPARED).exists():
+            try:  # a preparation that failed its amorphous check may be redone in place
+                if json.loads((p / schema.PREPARE_REPORT).read_text()).get("amorphous") is False:
+                    return None
+            except (OSError, ValueError, AttributeError):
+                pass
             return "prepare"
         return None
 
