@@ -487,3 +487,12 @@ def test_sigterm_during_preparation_stops_cleanly(command, files, tmp_path):
     assert len(last) == 1 and "stopped by SIGTERM during the preparation" in last[0], err
     assert "run the same command again" in last[0]
     assert not (out / "run.lock").exists()
+
+
+@pytest.mark.parametrize("start, cause", [("overlap", "overlap by"), ("overlap_npz", "overlap by"),
+                                          ("far", "is outside the box"), ("inf_velocity", "not finite")])
+def test_bad_starts_are_not_blamed_on_the_timestep(start, cause, files, capsys):
+    """Overlapping, out-of-box starts and an infinite velocity were reported as blow-ups ("try run.timestep =
+    5e-06"): now the start itself is named, before any step."""
+    rc, err = _main(f"run {files['cfg']} --out {files['d']}/o --from {files[start]}".split(), capsys)
+    assert rc == 2 and "timestep" not in err and "unstable" not in err and cause in err, err
