@@ -241,6 +241,8 @@ RUN = [
     ("run {cfg} --out {loop}/x --from {state}", "symbolic link loop"),
     ("run {cfg} --out {a_sweep} --from {state}", "holds a sweep"),
     ("run {cfg} --out {a_prepared}", "holds a prepared state"),
+    ("lammps-deck {cfg} --out {a_sweep} --from {state}", "holds a sweep"),
+    ("lammps-deck {cfg} --out {thermo_link} --from {state}", "thermo.csv is a symbolic link"),
 ]
 PREPARE = [
     ("prepare {d}/missing.toml --out {d}/p", "does not exist"),

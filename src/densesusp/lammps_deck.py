@@ -51,7 +51,8 @@ def write_deck(config: RunConfig, out_dir: str | Path, from_state: str | Path | 
     if config.run.engine != "lammps":
         raise InputError(f"run.engine = {config.run.engine!r}: a LAMMPS deck needs run.engine = 'lammps'")
     config.check_runnable()
-    rundir = RunDirectory(out_dir).create()
+    rundir = RunDirectory(out_dir).create().refuse_kind("sweep", "prepare")
+    rundir.check_no_links()
     if rundir.has_run():
         raise RunDirectoryError(f"run directory {str(rundir.path)!r} already holds a run; give another --out")
     if isinstance(from_state, State):
