@@ -153,13 +153,15 @@ def prepare(config: RunConfig, out_dir: str | Path | None = None, log=print, pro
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        target = out / "prepare.json"
-        try:  # a full disk reports no file name: name it
-            target.write_text(json.dumps(report, indent=2))
-            target = out / "prepared.gsd"
-            writer = TrajectoryWriter(target)
+        target = out / "prepared.gsd"
+        try:  # whole or not at all (a kill mid-write leaves only the .tmp); a full disk reports no name: name it
+            tmp = out / "prepared.gsd.tmp"
+            writer = TrajectoryWriter(tmp)
             writer.write(state, 0.0)
             writer.close()
+            tmp.replace(target)
+            target = out / "prepare.json"
+            target.write_text(json.dumps(report, indent=2))
         except OSError as exc:
             raise OSError(exc.errno, exc.strerror or str(exc), str(exc.filename or target)) from None
     if not report["amorphous"]:
