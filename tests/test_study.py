@@ -71,9 +71,14 @@ def test_ensemble_is_mean_and_standard_error_over_seeds(finished_sweep):
     for _, e in ens.iterrows():
         reps = [r for r in rows if r["group"] == e["point"]]
         eta = np.array([r["eta_r_mean"] for r in reps])
+        eta_se = np.array([r["eta_r_sem"] for r in reps])
         order = np.array([r["ordered_fraction"] for r in reps])
         assert e["n_seeds"] == 2
-        assert e["eta_r_mean"] == pytest.approx(eta.mean()) and e["eta_r_sem"] == pytest.approx(eta.std(ddof=1) / 2 ** 0.5)
+        # the seeds' spread and the runs' own errors in quadrature (docs/data_model.md)
+        assert e["eta_r_mean"] == pytest.approx(eta.mean())
+        assert e["eta_r_sem"] == pytest.approx(np.sqrt(eta.var(ddof=1) / 2 + (eta_se**2).sum() / 4))
+        for name in ("N1", "N2", "particle_pressure"):  # every column a mean over the seeds, not seed 1's
+            assert e[f"{name}_mean"] == pytest.approx(np.mean([r[f"{name}_mean"] for r in reps]))
         assert e["ordered_fraction_mean"] == pytest.approx(order.mean())
         assert e["ordered_fraction_sem"] == pytest.approx(order.std(ddof=1) / 2 ** 0.5)
 

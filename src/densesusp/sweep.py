@@ -286,39 +286,80 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
     return row
 
 
-def _mean_sem(values, single_sem=float("nan")) -> tuple[float, float]:
-    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
-    if len(v) == 0:
-        return float("nan"), float("nan")
-    if len(v) == 1:
-        return float(v[0]), float(single_sem)
-    return float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v)))
+#: summary columns that are the point's parameters (the same for every seed; copied into ensemble.csv)
+PARAMETERS = ("volume_fraction", "rate", "peclet", "friction", "timestep", "target_strain")
+#: summary columns that name a run, not a measurement
+NAMES = ("point", "group", "seed", "parent", "steady", "steady_reason")
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def seed_mean(values, errors=None) -> tuple[float, float]:
+    """Mean over the seeds and its standard error (docs/data_model.md, "ensemble.csv"):
+
+        x̄ = Σ x_i / n,    SE² = s²/n + Σ σ_i² / n²
+
+    s the sample standard deviation of the seeds' x_i (ddof = 1; its term is 0 for one seed), σ_i each run's own
+    (block) standard error (a NaN or missing σ_i counts 0; no σ at all and one seed: NaN). Seeds whose value is not
+    finite are left out."""
+    errors = list(errors) if errors is not None else [math.nan] * len(values)
+    pairs = [(float(x), float(e) if _finite(e) else math.nan) for x, e in zip(values, errors) if _finite(x)]
+    n = len(pairs)
+    if n == 0:
+        return math.nan, math.nan
+    x = np.array([p[0] for p in pairs])
+    sig = np.array([p[1] for p in pairs])
+    spread = float(x.var(ddof=1)) / n if n > 1 else 0.0
+    own = float(np.nansum(sig**2)) / n**2 if np.isfinite(sig).any() else math.nan
+    if n == 1 and not math.isfinite(own):
+        return float(x[0]), math.nan
+    return float(x.mean()), math.sqrt(spread + (own if math.isfinite(own) else 0.0))
+
+
+def _strip_seed(name, seed) -> str | None:
+    tag = f"_seed{seed}"
+    return None if name is None else name[: -len(tag)] if name.endswith(tag) else name
 
 
 def ensemble(rows: list[dict]) -> list[dict]:
-    """Per point (rows sharing ``group``): mean and standard error over the seeds of η_r and the ordered fraction
-    (one seed: η_r's error is that run's block standard error, the ordered fraction's is NaN)."""
+    """Per point (rows sharing ``group``): every measured column of summary.csv as ``<name>_mean`` and
+    ``<name>_sem`` over the seeds (:func:`seed_mean`: a column ``X_mean`` with its run error ``X_sem`` keeps both
+    in the error; a column without a run error, e.g. ``ordered_fraction``, has only the seeds' spread); the point's
+    parameters; ``n_seeds``, ``seeds``; ``steady`` only when every seed's run is steady (``steady_reason`` names
+    the seeds that are not)."""
     groups: dict[str, list[dict]] = {}
     for r in rows:
         groups.setdefault(r["group"], []).append(r)
     out = []
-    fixed = ("point", "group", "seed", "parent", "timestep", "strain_reached", "target_strain", "window", "eta_r_mean",
-             "eta_r_sem", "viscosity_mean", "viscosity_std", "viscosity_sem", "ordered_fraction", "steady",
-             "steady_reason", "drift_z", "temperature", "pressure", "viscosity_nonbrownian_mean",
-             "viscosity_nonbrownian_sem", "max_overlap", "mean_overlap")
     for name, rs in groups.items():
         first = rs[0]
+        keys = list(first)
+        for r in rs[1:]:
+            keys += [k for k in r if k not in keys]
         e = {"point": name}
-        e.update({k: v for k, v in first.items() if k not in fixed})
+        e.update({k: first.get(k) for k in keys if k in PARAMETERS or "." in k})  # parameters and axis keys
+        e["parent"] = _strip_seed(first.get("parent"), first.get("seed"))
         e["series"] = ("friction" if first["friction"] else "frictionless") + "".join(
             f", {k.split('.', 1)[1]} = {_fmt(first[k])}" for k in first if "." in k)
         if len({r["volume_fraction"] for r in rows}) > 1:
             e["series"] += f", φ = {first['volume_fraction']:g}"
         e["n_seeds"] = len(rs)
         e["seeds"] = " ".join(str(r["seed"]) for r in rs)
-        e["eta_r_mean"], e["eta_r_sem"] = _mean_sem([r["eta_r_mean"] for r in rs], first["eta_r_sem"])
-        e["ordered_fraction_mean"], e["ordered_fraction_sem"] = _mean_sem([r["ordered_fraction"] for r in rs])
         e["steady"] = all(bool(r["steady"]) for r in rs)
+        e["steady_reason"] = "; ".join(f"seed {r['seed']}: {r.get('steady_reason', '')}" for r in rs
+                                       if not r["steady"])
+        for k in keys:
+            if k in PARAMETERS or k in NAMES or "." in k or k.endswith("_sem"):
+                continue
+            values = [r.get(k) for r in rs]
+            if any(isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+                   for v in values if v is not None):
+                continue  # text or a flag, not a measurement
+            base = k[: -len("_mean")] if k.endswith("_mean") else k
+            errors = [r.get(f"{base}_sem") for r in rs] if k.endswith("_mean") else None
+            e[f"{base}_mean"], e[f"{base}_sem"] = seed_mean(values, errors)
         out.append(e)
     return out
 

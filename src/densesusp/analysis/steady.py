@@ -7,7 +7,11 @@ Given the whole series x (thermo samples in order) and the window (its last ``n_
 2. no drift inside the window: the means m1, m2 of its two halves, each with its block standard error s1, s2
    (:func:`~densesusp.analysis.rheology.block_average`, 5 blocks), agree: ``|m1 − m2| ≤ z_max sqrt(s1² + s2²)``
    (z_max = 3; a relaxation still under way shows as a difference of the halves);
-3. enough samples: at least ``min_samples`` (20) in the window.
+3. enough samples: at least ``min_samples`` (20) in the window;
+4. with a ``baseline`` b (the viscosity: b = 1, so that the quantity tested is the particle part η_r − 1 =
+   σ_xz/(η0 γ̇)): the window's mean m exceeds b (a shear stress that is not positive is no steady flow of a
+   suspension), and its block standard error s (:func:`block_average`, 10 blocks: the error reported beside it)
+   does not exceed m − b (an error larger than the value measured means nothing was measured).
 
 :func:`steady_test` returns the verdict with the numbers behind it (``reason`` names the first failed condition).
 """
@@ -24,8 +28,10 @@ Z_MAX = 3.0
 MIN_SAMPLES = 20
 
 
-def steady_test(x, n_window: int, z_max: float = Z_MAX, min_samples: int = MIN_SAMPLES) -> dict:
-    """{steady, reason, transient_end, window_start, drift_z, half_means} for the last ``n_window`` samples."""
+def steady_test(x, n_window: int, z_max: float = Z_MAX, min_samples: int = MIN_SAMPLES,
+                baseline: float | None = None) -> dict:
+    """{steady, reason, transient_end, window_start, drift_z, half_means} for the last ``n_window`` samples
+    (``baseline``: condition 4 of the module docstring)."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     n_window = int(min(n_window, len(x)))
@@ -42,7 +48,13 @@ def steady_test(x, n_window: int, z_max: float = Z_MAX, min_samples: int = MIN_S
     spread = math.hypot(s1, s2)
     z = abs(m1 - m2) / spread if spread > 0 else (0.0 if m1 == m2 else math.inf)
     out.update(drift_z=float(z), half_means=[m1, m2])
-    if end > start:
+    mean, se = block_average(w)
+    if baseline is not None and not mean > baseline:
+        out["reason"] = f"the mean {mean:.4g} is not above {baseline:g}: the viscosity is not positive"
+    elif baseline is not None and not se <= mean - baseline:
+        out["reason"] = (f"the standard error {se:.2g} exceeds the value {mean - baseline:.4g} (mean − {baseline:g}): "
+                         "not resolved")
+    elif end > start:
         out["reason"] = f"the transient (MSER) ends at sample {end}, inside the window starting at {start}"
     elif not z <= z_max:
         out["reason"] = f"the window's halves differ by {z:.1f} standard errors (> {z_max:g}): still drifting"
