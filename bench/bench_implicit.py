@@ -97,7 +97,7 @@ def run_window(state, integrator, strain, threads, rate=10.0, sample_every=10, f
         if implicit_of(eng) is not None:
             its.append(implicit_of(eng).cg_iterations)
         if want:
-            eta.append(eng.observables(st)["viscosity"])
+            eta.append(eng.observables(st)["eta_r"] - 1.0)  # η_r − 1, as docs/implicit.md quotes
         k += 1
     wall = time.perf_counter() - t0
     return {"integrator": integrator, "steps": k, "wall": wall, "strain_per_s": (st.strain - s0) / wall,
@@ -126,7 +126,7 @@ def lammps_window(state, strain, rate, friction, verlet_dt, sample_every=10):
         LammpsEngine(cfg, ranks=1, workdir=tmp).run(st, steps, obs)
         wall = time.perf_counter() - t0
         loop = loop_time(Path(tmp) / "log.lammps") or wall
-    eta = [r["viscosity"] for r in obs.rows]
+    eta = [r["eta_r"] - 1.0 for r in obs.rows]
     return {"integrator": f"LAMMPS 1 rank, Δt {verlet_dt:g} (loop time)", "steps": steps, "wall": loop,
             "strain_per_s": strain / loop, "dt": verlet_dt, "cg": float("nan"), "eta": float(np.mean(eta)),
             "eta_sd": _block_error(eta), "us_per_step": 1e6 * loop / steps}

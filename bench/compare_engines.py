@@ -195,7 +195,7 @@ def statistics(args) -> list[dict]:
                                                                            <= args.window[1])
                 key = name if ranks == 1 else f"{name}_{ranks}r"
                 rec[key] = {q: block_stats(cols[q][sel], args.blocks)
-                            for q in ("viscosity", "pressure", "temperature", "temperature_rot",
+                            for q in ("eta_r", "pressure", "temperature", "temperature_rot",
                                       "sigma_xz_lubrication", "sigma_xz_brownian", "sigma_xz_repulsion")}
                 rec[key]["wall_s"] = wall
                 print(f"phi={phi} rate={rate} {key}: wall {wall:.0f} s, " + ", ".join(
@@ -204,7 +204,7 @@ def statistics(args) -> list[dict]:
             for other in [k for k in ("lammps", "lammps_2r") if k in rec]:
                 rec[f"z_{other}"] = {q: (rec[other][q][0] - rec["native"][q][0])
                                      / math.hypot(rec[other][q][1], rec["native"][q][1])
-                                     for q in ("viscosity", "pressure", "temperature")}
+                                     for q in ("eta_r", "pressure", "temperature")}
             out.append(rec)
             print(json.dumps(rec), flush=True)
     return out

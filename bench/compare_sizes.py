@@ -50,10 +50,10 @@ def main(argv=None):
         how = f"{cfg['run']['engine']}, " + ("implicit" if implicit else "Verlet")
         cells = []
         for lo, hi in windows:
-            r = windowed(t["strain"], t["time"], t["viscosity"], lo, hi) if t["strain"][-1] >= hi - 0.5 else None
+            r = windowed(t["strain"], t["time"], t["eta_r"] - 1.0, lo, hi) if t["strain"][-1] >= hi - 0.5 else None
             cells.append(f"{r[0]:.2f} ± {r[1]:.2f}" if r else "—")
         print(f"| {run.name} | {n:,} | {how} | {t['strain'][-1]:.1f} | " + " | ".join(cells) + " |")
-        curves.append((f"N = {n:,} ({how})", t["strain"], t["viscosity"]))
+        curves.append((f"N = {n:,} ({how})", t["strain"], t["eta_r"] - 1.0))  # η_r − 1, as quoted
     if a.png:
         import matplotlib
 

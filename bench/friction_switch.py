@@ -34,7 +34,7 @@ def summarise(thermo: dict, start_strain: float, rate: float, windows: int = 4) 
             continue
         row = {"strain_lo": float(lo), "strain_hi": float(hi)}
         row["max_overlap"] = float(thermo["max_overlap"][sel].max())
-        for key in ("mean_overlap", "contacts", "sliding_fraction", "viscosity", "temperature"):
+        for key in ("mean_overlap", "contacts", "sliding_fraction", "eta_r", "temperature"):
             row[key] = float(thermo[key][sel].mean())
         for law in ("lubrication", "brownian", "contact", "friction", "stresslet", "kinetic"):
             row[f"eta_{law}"] = float(thermo[f"sigma_xz_{law}"][sel].mean() / rate)

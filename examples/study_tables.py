@@ -72,8 +72,8 @@ def point_table(point: Path, window: float, every: float) -> list[str]:
         sel = (strain >= lo) & (strain <= hi)
         if sel.sum() < 10:
             continue
-        m, e = block_average(t["viscosity"][sel])
-        mn, en = block_average(t["viscosity_nonbrownian"][sel])
+        m, e = block_average(t["eta_r"][sel] - 1.0)  # η_r − 1, the tables' η
+        mn, en = block_average(t["eta_r_nonbrownian"][sel] - 1.0)
         fs = frame_stats(point / "trajectory.gsd", lo, hi, stiffness)
         row = (f"| {lo:.4g}–{hi:.4g} | {m:.2f} ± {e:.2f} | {mn:.2f} ± {en:.2f} | {np.mean(t['temperature'][sel]):.2f} "
                f"| {np.mean(t['pressure'][sel]):.1f} | {fs.get('ordered', float('nan')):.2f} | "

@@ -51,7 +51,7 @@ def run_series(run: Path, cfg: dict, half_width: float, every: int = 1) -> dict:
     thermo = read_thermo(run / "thermo.csv")
     rows = []
     for frame in read_frames(run / "trajectory.gsd", stride=every, validate=False):
-        eta = window_mean(thermo["strain"], thermo["time"], thermo["viscosity"],
+        eta = window_mean(thermo["strain"], thermo["time"], thermo["eta_r"] - 1.0,
                           frame.strain - half_width, frame.strain + half_width)
         rows.append((frame.strain, LayerBondOrder().compute(frame).ordered_fraction, eta))
     engine = {"lammps": "LAMMPS"}.get(cfg["run"]["engine"], cfg["run"]["engine"])

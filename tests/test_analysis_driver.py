@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from densesusp.analysis.cli import main_analyze
 from densesusp.analysis.driver import analyze
@@ -44,7 +45,13 @@ def test_analyze_writes_outputs(tmp_path):
     assert first["n_layers"] == 14 and abs(first["layer_spacing"] - 0.9) < 0.01
     for key in ("mean_psi6", "mean_psi4", "mean_q6", "mean_local_phi", "high_stress_fraction", "percolating"):
         assert key in first
-    assert "rheology" in js and "viscosity" in js["rheology"]["stats"]
+    # an old thermo.csv (``viscosity`` = η_r − 1) is read as eta_r; the window is the last third of strain 1.99
+    rh = js["rheology"]
+    eta = 10 + np.sin(np.arange(200))
+    strain = 0.01 * np.arange(200)
+    sel = strain >= strain[-1] - (strain[-1] + 0.01) / 3 - 1e-9
+    assert rh["eta_r"]["mean"] == pytest.approx(1 + eta[sel].mean(), rel=1e-12)
+    assert "eta_r" in rh["stats"] and "viscosity" not in rh["stats"]
     npz = np.load(out / "particles.npz")
     for key in ("psi6", "psi4", "q4", "q6", "w4hat", "w6hat", "local_phi", "sigma_xz", "sigma_xz_brownian"):
         assert npz[key].shape == (16 * 16 * 14,), key

@@ -61,17 +61,33 @@ def test_steady_state_and_window(tmp_path):
     assert 4 < strain[k] < 15  # after the transient (30 e^{-γ/2} < 0.5 σ beyond γ ≈ 8)
     path = tmp_path / "thermo.csv"
     with open(path, "w") as fh:
-        fh.write("step,strain,viscosity,pressure\n")
+        fh.write("step,strain,eta_r,pressure\n")
         for i, (g, e) in enumerate(zip(strain, eta)):
             fh.write(f"{i},{g},{e},{2 * e}\n")
     th = read_thermo(path)
-    assert set(th) == {"step", "strain", "viscosity", "pressure"}
-    r = Rheology(window=5.0).compute(th)
+    assert set(th) == {"step", "strain", "eta_r", "pressure"}
+    r = Rheology(window=5.0, start_strain=0.0).compute(th)
     assert r.strain_window == pytest.approx((35.0, 40.0), abs=0.01)
-    assert r.viscosity == pytest.approx(10.0, abs=0.1)
-    assert r.viscosity_std == pytest.approx(0.5, rel=0.1)
+    assert r.window_width == 5.0
+    assert r.eta_r == pytest.approx(10.0, abs=0.1)
+    assert r.eta_r_std == pytest.approx(0.5, rel=0.1)
     assert r.stats["pressure"]["mean"] == pytest.approx(20.0, abs=0.2)
-    # a run shorter than the window after steady state uses the steady part only
-    short = {k: v[:1000] for k, v in th.items()}
-    rs = Rheology(window=50.0).compute(short)
-    assert rs.strain_window[0] == pytest.approx(rs.steady_state_strain)
+    # a run shorter than three windows averages its last third (the steady test then judges the transient)
+    short = {k: v[:1001] for k, v in th.items()}  # strain 0 … 10
+    rs = Rheology(window=5.0, start_strain=0.0).compute(short)
+    assert rs.strain_window == pytest.approx((20 / 3, 10.0), abs=0.011) and rs.window_width == pytest.approx(10 / 3)
+    # a frictional continuation counts its strain from its start (run.json), not from zero
+    cont = {"strain": 30.0 + strain[:301], "eta_r": eta[:301]}  # strain 30 … 33
+    rc = Rheology(window=5.0, start_strain=30.0).compute(cont)
+    assert rc.strain_window == pytest.approx((32.0, 33.0), abs=0.011)
+
+
+def test_old_thermo_tables_read_their_viscosity_as_eta_r(tmp_path):
+    """Tables written before ``eta_r``: ``viscosity`` (= η_r − 1) and ``viscosity_r`` (= η_r) read as eta_r."""
+    old = tmp_path / "old.csv"
+    old.write_text("step,strain,viscosity,viscosity_r\n1,0.1,9.0,10.0\n2,0.2,11.0,12.0\n")
+    t = read_thermo(old)
+    assert list(t["eta_r"]) == [10.0, 12.0] and "viscosity" not in t and "viscosity_r" not in t
+    older = tmp_path / "older.csv"
+    older.write_text("step,strain,viscosity\n1,0.1,9.0\n")
+    assert list(read_thermo(older)["eta_r"]) == [10.0]

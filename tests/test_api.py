@@ -86,10 +86,10 @@ def test_analyze_line_rounds_and_says_not_layered():
     last = {"strain": 2.000000001, "ordered_fraction": 0.0123456, "mean_psi6": 0.2345678, "layered": False,
             "n_layers": 0, "layer_spacing": float("nan"), "layer_contrast": 0.0971234, "layer_noise_contrast": 0.1327}
     summary = {"frames": [0, 1], "last": last,
-               "rheology": {"strain_window": [1.0, 2.0], "stats": {"viscosity": {"mean": 42.91234, "sem": 0.8123}}}}
+               "rheology": {"strain_window": [1.0, 2.0], "eta_r": {"mean": 43.91234, "sem": 0.8123}, "steady": True}}
     line = summary_line(summary)
     assert "not layered (rho(z) contrast 0.10 <= 3 x random 0.13)" in line
-    assert "eta_r = 43.91 +- 0.81 over strain 1..2" in line
+    assert "eta_r = 43.91 +- 0.81 over strain 1..2 (steady)" in line
     assert not re.search(r"\d\.\d{5,}", line), line  # no raw floats
     last.update(layered=True, n_layers=14, layer_spacing=0.9021108901709083, layer_contrast=1.2)
     assert "14 layers, spacing 0.902 d (contrast 1.20)" in summary_line(summary)

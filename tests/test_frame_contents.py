@@ -103,8 +103,7 @@ def _lean_run_directory(path, groups=("positions",), friction=False):
     w.close()
     t = ThermoWriter(path / schema.THERMO)
     for k in range(1, 21):
-        t.write({"step": 10 * k, "time": 1e-3 * k, "strain": 1e-3 * k, "dt": 1e-4, "viscosity": 9.0 + 0.1 * k,
-                 "viscosity_r": 10.0 + 0.1 * k, "sigma_xz": 9.0, "pressure": 20.0, "temperature": 1.0})
+        t.write({"step": 10 * k, "time": 1e-3 * k, "strain": 1e-3 * k, "dt": 1e-4, "eta_r": 10.0 + 0.1 * k, "sigma_xz": 9.0, "pressure": 20.0, "temperature": 1.0})
     t.close()
     return path
 

@@ -488,11 +488,11 @@ def test_sheared_dense_run_with_friction_keeps_overlaps_small(tmp_path, prepared
     assert final.strain == pytest.approx(0.3, abs=0.01)
     print(f"\nphi=0.54 N=500 rate=10 {integrator} friction: {final.step} steps, contacts {t['contacts'][-1]:.0f}, max overlap "
           f"{t['max_overlap'].max():.4f} d, mean overlap {t['mean_overlap'][-1]:.4f} d, sliding fraction "
-          f"{t['sliding_fraction'][-1]:.2f}, eta {t['viscosity'][-5:].mean():.1f}")
+          f"{t['sliding_fraction'][-1]:.2f}, eta {t['eta_r'][-5:].mean():.1f}")
     assert t["contacts"][-1] > 200 and t["contacts"][-1] > 1.5 * t["contacts"][0]  # the network builds up
     assert np.all(t["max_overlap"] < 0.06)
     assert np.all(t["sigma_xz_repulsion"] == 0.0)
-    assert np.all(np.isfinite(t["viscosity"]))
+    assert np.all(np.isfinite(t["eta_r"]))
     split = sum(t[f"sigma_xz_{k}"] for k in ("lubrication", "brownian", "repulsion", "contact", "friction",
                                              "stresslet", "kinetic"))
     np.testing.assert_allclose(split, t["sigma_xz"], rtol=1e-9)

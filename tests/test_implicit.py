@@ -422,7 +422,7 @@ def test_sheared_viscosity_matches_verlet():
             want = k % 10 == 0
             eng.step(st, want_virial=want)
             if want:
-                eta.append(eng.observables(st)["viscosity"])
+                eta.append(eng.observables(st)["eta_r"])
             k += 1
         out[integ] = _mean_and_error(eta, blocks=10)
     print("viscosity (mean, error):", out)

@@ -155,7 +155,7 @@ def test_thermo_rows_and_frames_match_native_columns():
     assert [c[0] for c in ol.checkpoints] == [c[0] for c in on.checkpoints] == [20, 30]
     for rn, rl in zip(on.rows, ol.rows):
         assert rl["strain"] == pytest.approx(rn["strain"], rel=1e-12)
-        for key in ("viscosity", "pressure", "sigma_xx", "sigma_xz_lubrication", "sigma_xz_stresslet",
+        for key in ("eta_r", "pressure", "sigma_xx", "sigma_xz_lubrication", "sigma_xz_stresslet",
                     "temperature", "temperature_rot", "pressure_kinetic"):
             assert rl[key] == pytest.approx(rn[key], rel=2e-3, abs=1e-3), key
         # LAMMPS keeps six components: sigma_zx is reported equal to sigma_xz
@@ -185,7 +185,7 @@ def test_box_flip_and_strain_bookkeeping(tmp_path):
     vprime = st.velocities[:, 0] - 10.0 * st.positions[:, 2]
     assert np.abs(vprime).max() < 20.0  # velocities follow the images (no stray ±γ̇ L_z jump)
     assert [r["step"] for r in obs.rows] == list(range(500, steps + 1, 500))
-    assert all(np.isfinite(r["viscosity"]) for r in obs.rows)
+    assert all(np.isfinite(r["eta_r"]) for r in obs.rows)
 
 
 def test_two_ranks_deterministic_equals_one_rank(tmp_path):
@@ -202,7 +202,7 @@ def test_two_ranks_deterministic_equals_one_rank(tmp_path):
     assert np.abs(s1.positions - s2.positions).max() < 1e-10
     assert rel(s2.velocities, s1.velocities) < 1e-9
     for r1, r2 in zip(o1.rows, o2.rows):
-        assert r2["viscosity"] == pytest.approx(r1["viscosity"], rel=1e-9)
+        assert r2["eta_r"] == pytest.approx(r1["eta_r"], rel=1e-9)
     assert "Loop time" in (tmp_path / "r2" / "log.lammps").read_text()
 
 
@@ -217,7 +217,7 @@ def _sheared_series(engine, st, steps, window_start):
     obs = Collector(10, 10**9, 10**9)
     engine.run(st, steps, obs)
     rows = [r for r in obs.rows if r["step"] > window_start]
-    return {k: np.array([r[k] for r in rows]) for k in ("viscosity", "pressure", "temperature", "temperature_rot")}
+    return {k: np.array([r[k] for r in rows]) for k in ("eta_r", "pressure", "temperature", "temperature_rot")}
 
 
 @pytest.mark.slow
@@ -229,7 +229,7 @@ def test_statistics_two_ranks_match_one_rank(tmp_path):
         st = sheared_state(n=500, phi=0.45)
         series[ranks] = _sheared_series(LammpsEngine(cfg, ranks=ranks, workdir=tmp_path / f"r{ranks}"), st,
                                         8000, 2000)
-    for q in ("viscosity", "pressure", "temperature", "temperature_rot"):
+    for q in ("eta_r", "pressure", "temperature", "temperature_rot"):
         (m1, e1), (m2, e2) = _block(series[1][q]), _block(series[2][q])
         assert abs(m1 - m2) < 4.0 * math.hypot(e1, e2) + 1e-3 * abs(m1), (q, m1, e1, m2, e2)
 
@@ -243,7 +243,7 @@ def test_statistics_match_native():
     for name, cls in (("native", NativeEngine), ("lammps", LammpsEngine)):
         st = sheared_state(n=500, phi=0.45)
         series[name] = _sheared_series(cls(cfg), st, 8000, 2000)
-    for q in ("viscosity", "pressure", "temperature", "temperature_rot"):
+    for q in ("eta_r", "pressure", "temperature", "temperature_rot"):
         (m1, e1), (m2, e2) = _block(series["native"][q]), _block(series["lammps"][q])
         assert abs(m1 - m2) < 4.0 * math.hypot(e1, e2) + 1e-3 * abs(m1), (q, m1, e1, m2, e2)
 
@@ -266,7 +266,7 @@ def test_run_directory_through_simulation(tmp_path, monkeypatch, relative):
     assert final.step == 200
     thermo = read_thermo(tmp_path / "thermo.csv")
     assert list(thermo["step"]) == list(range(20, 201, 20))
-    assert np.all(np.isfinite(thermo["viscosity"]))
+    assert np.all(np.isfinite(thermo["eta_r"]))
     back = read_state(tmp_path / "trajectory.gsd")
     assert back.step == 200 and np.allclose(back.positions, final.positions)
     import gsd.hoomd

@@ -228,7 +228,7 @@ def test_frictional_run_directory_through_simulation(tmp_path):
     assert list(thermo["step"]) == [20, 40]
     assert np.all(np.asarray(thermo["contacts"]) > 100)
     assert np.all(np.asarray(thermo["max_overlap"]) < 0.05)
-    assert np.all(np.isfinite(thermo["viscosity"]))
+    assert np.all(np.isfinite(thermo["eta_r"]))
     import gsd.hoomd
 
     with gsd.hoomd.open(tmp_path / "trajectory.gsd") as f:
@@ -272,6 +272,6 @@ def test_brownian_frictional_run_is_finite():
                                                             drag=True)).run(st, 200, obs)
     row = obs.rows[-1]
     assert row["step"] == 200 and row["contacts"] > 100 and row["max_overlap"] < 0.06
-    assert all(np.isfinite(row[k]) for k in ("viscosity", "temperature", "sigma_xz_contact", "sigma_xz_friction",
+    assert all(np.isfinite(row[k]) for k in ("eta_r", "temperature", "sigma_xz_contact", "sigma_xz_friction",
                                              "sigma_xz_brownian", "sigma_xz_lubrication"))
     assert row["sigma_xz_brownian"] != 0.0 and row["sigma_xz_friction"] != 0.0

@@ -43,7 +43,7 @@ def test_fluctuation_dissipation_at_rest(small_prepared):
 
 def test_brownian_pair_virial_has_zero_mean_under_shear(small_prepared):
     """σ_xz of the Brownian pair forces averages to zero under shear too (the draw of step n is independent of the
-    positions it multiplies), while it is the largest fluctuating part: the basis of ``viscosity_nonbrownian``."""
+    positions it multiplies), while it is the largest fluctuating part: the basis of ``eta_r_nonbrownian``."""
     from densesusp.analysis.rheology import block_average, with_nonbrownian_viscosity
 
     cfg = base_config(system__n_particles=500, shear__rate=1.0, run__steps=1, run__timestep=1e-4)
@@ -57,15 +57,15 @@ def test_brownian_pair_virial_has_zero_mean_under_shear(small_prepared):
         eng.step(st, want_virial=want)
         if want and k > 1000:
             rows.append(eng.observables(st))
-    t = {c: np.array([r[c] for r in rows]) for c in ("viscosity", "sigma_xz", "sigma_xz_brownian")}
+    t = {c: np.array([r[c] for r in rows]) for c in ("eta_r", "sigma_xz", "sigma_xz_brownian")}
     brown = t["sigma_xz_brownian"] / (cfg.model.solvent_viscosity * 1.0)
     mean, se = block_average(brown, 20)
-    rest = t["viscosity"] - brown
+    rest = t["eta_r"] - brown
     assert abs(mean) < 4 * se
     assert np.std(brown) > 2 * np.std(rest)  # the noisiest part by far at this Pe (2.4) and Δt
-    nb = with_nonbrownian_viscosity(t)["viscosity_nonbrownian"]
+    nb = with_nonbrownian_viscosity(t)["eta_r_nonbrownian"]
     np.testing.assert_allclose(nb, rest, rtol=1e-9, atol=1e-9)
-    assert block_average(nb, 20)[1] < block_average(t["viscosity"], 20)[1]
+    assert block_average(nb, 20)[1] < block_average(t["eta_r"], 20)[1]
 
 
 def test_without_pair_noise_the_suspension_is_too_cold(small_prepared):
@@ -123,7 +123,7 @@ def test_run_directory_outputs(tmp_path, small_prepared):
     for name in ("config.toml", "thermo.csv", "trajectory.gsd", "checkpoint.npz", "run.json"):
         assert (out / name).exists(), name
     t = read_thermo(out / "thermo.csv")
-    for col in ("step", "time", "strain", "sigma_xz", "viscosity", "pressure", "temperature", "temperature_rot",
+    for col in ("step", "time", "strain", "sigma_xz", "eta_r", "pressure", "temperature", "temperature_rot",
                 "sigma_xz_lubrication", "sigma_xz_brownian", "sigma_xz_repulsion", "sigma_xz_stresslet",
                 "sigma_xz_kinetic"):
         assert col in t, col
@@ -134,7 +134,8 @@ def test_run_directory_outputs(tmp_path, small_prepared):
     split = sum(t[f"sigma_xz_{k}"] for k in ("lubrication", "brownian", "repulsion", "contact", "friction",
                                              "stresslet", "kinetic"))
     np.testing.assert_allclose(split, t["sigma_xz"], rtol=1e-9)
-    np.testing.assert_allclose(t["viscosity"], t["sigma_xz"] / 10.0, rtol=1e-12)
+    np.testing.assert_allclose(t["eta_r"], 1.0 + t["sigma_xz"] / 10.0, rtol=1e-12)
+    assert "viscosity" not in t and "viscosity_r" not in t  # one name for η_r (docs/data_model.md)
     last = read_state(out / "trajectory.gsd")
     np.testing.assert_array_equal(last.positions, final.positions)
     assert last.strain == pytest.approx(0.08)

@@ -23,20 +23,20 @@ def test_plain_status_lines_when_not_a_terminal(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(progress, "STATUS_INTERVAL", 0.0)
     obs = _observer(tmp_path, 2000, 2100)  # a run --from a state at step 2000
     obs.begin(_at(2000))
-    obs.on_sample(_at(2050), {"step": 2050, "strain": 0.205, "viscosity": 3.0})
+    obs.on_sample(_at(2050), {"step": 2050, "strain": 0.205, "eta_r": 4.0})
     obs.close()
     err = capsys.readouterr().err
     assert "\r" not in err
     lines = err.strip().splitlines()
-    assert lines[0].startswith("shear: 50/100 step (50 %)") and "visc 3.0" in lines[0] and "remaining" in lines[0]
+    assert lines[0].startswith("shear: 50/100 step (50 %)") and "eta_r 4.0" in lines[0] and "remaining" in lines[0]
 
 
 def test_the_bar_of_a_run_from_a_later_step_keeps_its_total(tmp_path, monkeypatch):
     monkeypatch.setattr(progress.sys.stderr, "isatty", lambda: True, raising=False)
     obs = _observer(tmp_path, 2000, 2100)
     obs.begin(_at(2000))
-    obs.on_sample(_at(2050), {"step": 2050, "strain": 0.205, "viscosity": 3.0})
+    obs.on_sample(_at(2050), {"step": 2050, "strain": 0.205, "eta_r": 4.0})
     bar = obs.bar.bar
     assert bar.total == 100 and bar.n == 50
-    assert "visc" in bar.postfix and "eta" not in bar.postfix
+    assert "eta_r=4.0" in bar.postfix  # η_r, the name of thermo.csv's column
     obs.close()

@@ -139,7 +139,7 @@ def test_normal_stress_summary_block_averages_over_the_window():
     n = 1000
     strain = np.linspace(0, 20, n)
     thermo = {"strain": strain, "sigma_xx": np.full(n, 1.0), "sigma_yy": np.full(n, 4.0),
-              "sigma_zz": np.full(n, 2.0), "sigma_xz": np.full(n, 10.0), "viscosity": np.full(n, 1.0)}
+              "sigma_zz": np.full(n, 2.0), "sigma_xz": np.full(n, 10.0), "eta_r": np.full(n, 2.0)}
     thermo["sigma_xx"][strain < 3] = 50.0  # a transient outside the last Δγ = 5
     s = normal_stress_summary(thermo, window=5.0)
     assert s["stats"]["N1"]["mean"] == pytest.approx(-1.0)
@@ -191,8 +191,8 @@ def test_nonbrownian_viscosity_follows_a_varying_rate():
     rate = np.exp(rng.normal(size=50))
     sxz, sb = 10 + rng.normal(size=50), rng.normal(size=50)
     out = with_nonbrownian_viscosity({"rate": rate, "sigma_xz": sxz, "sigma_xz_brownian": sb,
-                                      "viscosity": sxz / (2.0 * rate)})  # η0 = 2
-    assert np.allclose(out["viscosity_nonbrownian"], (sxz - sb) / (2.0 * rate), rtol=1e-12)
+                                      "eta_r": 1.0 + sxz / (2.0 * rate)})  # η0 = 2
+    assert np.allclose(out["eta_r_nonbrownian"], 1.0 + (sxz - sb) / (2.0 * rate), rtol=1e-12)
 
 
 def test_rheometer_row_flattens_the_summary_for_sweeps(tmp_path):
@@ -220,8 +220,10 @@ def test_rheometer_row_flattens_the_summary_for_sweeps(tmp_path):
         row = rheometer_row(d, window=5.0)
         assert {"N1_mean", "N1_sem", "N2_mean", "particle_pressure_mean"} <= set(row)
         if mode == "stress":
-            late = thermo["strain"] >= 5.0
+            # the one window rule: the last third of strain 0 … 10 (no run.json: one spacing before the first sample)
+            g = thermo["strain"]
+            late = g + (g[1] - g[0]) >= (g[-1] + g[1] - g[0]) * 2 / 3 - 1e-12
             assert row["N2_mean"] == pytest.approx(np.mean(total[late, 2, 2] - total[late, 1, 1]), abs=1e-9)
-            assert row["flow_viscosity_mean"] == pytest.approx(5.0 / row["rate_mean"])
+            assert row["flow_eta_r_mean"] == pytest.approx(1.0 + 5.0 / row["rate_mean"])
         else:
             assert "G1_loss_mean" in row and "G1_storage_sem" in row

@@ -43,8 +43,8 @@ def test_sweep_points_and_summary(finished_sweep):
     for r in rows:
         assert r["peclet"] == pytest.approx(0.75 * np.pi * r["rate"])
         assert r["strain_reached"] == pytest.approx(0.03, rel=1e-6)
-        assert np.isfinite(r["viscosity_mean"]) and r["viscosity_mean"] > 0
-        assert r["eta_r_mean"] == pytest.approx(1 + r["viscosity_mean"])
+        assert np.isfinite(r["eta_r_mean"]) and r["eta_r_mean"] > 1
+        assert "viscosity_mean" not in r  # one name for η_r
         assert 0.0 <= r["ordered_fraction"] <= 1.0
         assert r["steady"] is False and "samples in the window" in r["steady_reason"]  # 3 samples: cannot tell
     import pandas as pd
@@ -172,7 +172,8 @@ def test_run_report_opens_in_a_browser(finished_sweep):
     assert lead < text.index("<figure>") and "data-eta-r=" in text[lead:text.index("<figure>")]
     t = read_thermo(run_dir / "thermo.csv")
     eta_r = float(re.search(r'data-eta-r="([^"]+)"', text).group(1))
-    assert eta_r == pytest.approx(1 + t["viscosity"].mean(), rel=1e-5)  # the whole run is its own window here
+    window = t["strain"] >= t["strain"][-1] - t["strain"][-1] / 3 - 1e-9  # the last third of strain 0.03
+    assert eta_r == pytest.approx(t["eta_r"][window].mean(), rel=1e-5)
     assert 'id="dsv-root"' in text  # the interactive view
 
 

@@ -147,12 +147,12 @@ def cmd_sweep(args) -> int:
     cfg = _load(args)
     RunDirectory(args.out, "sweep directory").create()
     rows = run_sweep(cfg, args.out, args.parallel, log=lambda m: print(m, file=sys.stderr), progress=not args.quiet)
-    # ± the block standard error of the mean; eta_nb leaves out the zero-mean Brownian virial (smaller errors)
-    print(f"{'point':36s} {'Pe':>7s} {'eta':>9s} {'+-se':>7s} {'eta_nb':>9s} {'+-se':>7s} {'ordered':>8s} "
+    # eta_r as in summary.csv, ± its block standard error; eta_r_nb leaves out the zero-mean Brownian virial
+    print(f"{'point':36s} {'Pe':>7s} {'eta_r':>9s} {'+-se':>7s} {'eta_r_nb':>9s} {'+-se':>7s} {'ordered':>8s} "
           f"{'strain':>7s} steady")
     for r in rows:
-        nb, nb_se = r.get("viscosity_nonbrownian_mean", float("nan")), r.get("viscosity_nonbrownian_sem", float("nan"))
-        print(f"{r['point']:36s} {r['peclet']:7.3g} {r['viscosity_mean']:9.3f} {r['viscosity_sem']:7.2f} {nb:9.3f} "
+        nb, nb_se = r.get("eta_r_nonbrownian_mean", float("nan")), r.get("eta_r_nonbrownian_sem", float("nan"))
+        print(f"{r['point']:36s} {r['peclet']:7.3g} {r['eta_r_mean']:9.3f} {r['eta_r_sem']:7.2f} {nb:9.3f} "
               f"{nb_se:7.2f} {r['ordered_fraction']:8.3f} {r['strain_reached']:7.3g} {r['steady']}")
     print(f"summary: {Path(args.out) / 'summary.csv'}", file=sys.stderr)
     return 0

@@ -13,7 +13,8 @@ STATUS_INTERVAL = 30.0  # seconds between the plain status lines of a non-intera
 
 
 class Progress:
-    """Progress over steps (or strain, ``unit="strain"``) with the running viscosity ``visc`` (η/η0): a tqdm bar on
+    """Progress over steps (or strain, ``unit="strain"``) with the running relative viscosity ``eta_r`` (η/η0, the
+    mean of the last 200 samples): a tqdm bar on
     a terminal; elsewhere (a batch job's log file) a plain status line every :data:`STATUS_INTERVAL` seconds and
     one at the end, instead of carriage-return redraws. ``total`` and positions count from the run's start."""
 
@@ -40,13 +41,13 @@ class Progress:
     def update(self, position: float, row: dict | None = None) -> None:
         if self.bar is None and not self.plain:
             return
-        if row is not None and math.isfinite(row.get("viscosity", math.nan)):
-            self._visc.append(row["viscosity"])
+        if row is not None and math.isfinite(row.get("eta_r", math.nan)):
+            self._visc.append(row["eta_r"])
             del self._visc[:-200]
         if self.bar is not None:
             self.bar.update(position - self._last)
             if row is not None and self._visc:
-                self.bar.set_postfix(strain=f"{row['strain']:.3f}", visc=f"{np.mean(self._visc):.1f}", refresh=False)
+                self.bar.set_postfix(strain=f"{row['strain']:.3f}", eta_r=f"{np.mean(self._visc):.1f}", refresh=False)
         self._last = position
         if self.plain and time.monotonic() >= self._next:
             self._status()
@@ -60,7 +61,7 @@ class Progress:
         line = (f"{self.label}: {self._last:.4g}/{self.total:.4g} {self.unit} "
                 f"({100.0 * self._last / self.total:.0f} %), elapsed {_hms(elapsed)}, remaining {_hms(left)}")
         if self._visc:
-            line += f", visc {np.mean(self._visc):.1f}"
+            line += f", eta_r {np.mean(self._visc):.1f}"
         print(line, file=sys.stderr, flush=True)
 
     def close(self) -> None:

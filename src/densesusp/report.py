@@ -2,8 +2,8 @@
 report.html for a run or a sweep.
 
 The page leads with the answer. For a run: the steady relative viscosity η_r = 1 + σ_xz/(η0 γ̇) ± its block
-standard error over the strain window (the last Δγ = 5, or from the detected steady state when the run is shorter),
-the verdict of the steady test (analysis/steady.py), the ordered fraction (ψ6 > 0.6) and the layers (the layering
+standard error over the strain window and the verdict of the steady test (analysis/steady.py,
+``steady_viscosity``: the same numbers as summary.json and a sweep's summary.csv), the ordered fraction (ψ6 > 0.6) and the layers (the layering
 test of analysis/density.py) of the last frame, N, φ, γ̇, Pe, the integrator and engine. For a sweep: one row per
 point of ensemble.csv (η_r and ordered fraction, mean ± standard error over the seeds).
 Then, for a run directory: viscosity against strain, ρ(z) at several strains, g(r_xy) at several z, ψ6(z) against
@@ -152,23 +152,17 @@ def run_answer(run_dir: Path) -> dict:
     from .analysis.bond_order import LayerBondOrder
     from .analysis.density import DensityProfile
     from .analysis.frame import read_frames
-    from .analysis.rheology import Rheology
-    from .analysis.steady import steady_test
+    from .analysis.steady import steady_viscosity
     from .config import RunConfig
     from .io.thermo import read_thermo
 
     cfg = RunConfig.load(run_dir / "config.toml") if (run_dir / "config.toml").exists() else None
     ans: dict = {}
     thermo = read_thermo(run_dir / "thermo.csv")
-    if len(thermo.get("strain", [])):
-        rh = Rheology(window=5.0).compute(thermo)
-        eta = rh.stats.get("viscosity", {})
-        lo, hi = rh.strain_window
-        n_window = int((thermo["strain"] >= lo).sum())
-        test = steady_test(thermo["viscosity"], n_window)
-        ans.update(eta_r=1.0 + eta.get("mean", float("nan")), eta_r_sem=eta.get("sem", float("nan")),
-                   window=(lo, hi), steady=test["steady"], steady_reason=test["reason"],
-                   strain=float(thermo["strain"][-1]))
+    if len(thermo.get("strain", [])):  # the one η_r of the run: the same as summary.json and summary.csv
+        sv = steady_viscosity(run_dir / "thermo.csv")
+        ans.update(eta_r=sv["eta_r"]["mean"], eta_r_sem=sv["eta_r"]["sem"], window=tuple(sv["strain_window"]),
+                   steady=sv["steady"], steady_reason=sv["steady_reason"], strain=float(thermo["strain"][-1]))
     frames = list(read_frames(run_dir / "trajectory.gsd", -1, None)) if (run_dir / "trajectory.gsd").exists() else []
     if frames:
         f = frames[-1]
@@ -271,7 +265,7 @@ window.addEventListener("load", function () {{
 SWEEP_KEYS = ["point", "n_seeds", "peclet", "eta_r_mean", "eta_r_sem", "ordered_fraction_mean",
               "ordered_fraction_sem", "steady"]
 RUN_TABLE_KEYS = ["point", "seed", "peclet", "strain_reached", "eta_r_mean", "eta_r_sem",
-                  "viscosity_nonbrownian_mean", "ordered_fraction", "steady", "steady_reason"]
+                  "eta_r_nonbrownian_mean", "ordered_fraction", "steady", "steady_reason"]
 
 
 def write_report(directory: str | Path, out: str | Path | None = None, view: bool = True) -> Path:

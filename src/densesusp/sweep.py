@@ -21,8 +21,10 @@ among the points, a nonzero value is kept); a frictional point starts as soon as
 A sweep that is interrupted picks up where it stopped: finished points are skipped, unfinished ones resume from
 their checkpoints, and a prepared state left empty or unreadable by a kill is prepared again.
 
-The steady flag of a run is :func:`densesusp.analysis.steady.steady_test` on its viscosity over the window: false
-when the transient reaches into the window or the window's halves disagree (summary column ``steady_reason``).
+The η_r of a run and its steady flag are :func:`densesusp.analysis.steady.steady_viscosity` (the same number as
+``densesusp analyze`` and ``report``): false when the transient reaches into the window, the window's halves
+disagree, the viscosity is not positive or its error exceeds it (summary column ``steady_reason``). ensemble.csv
+averages every measured column over the seeds (:func:`seed_mean`; docs/data_model.md).
 """
 
 from __future__ import annotations
@@ -233,13 +235,14 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
 
 
 def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: float | None = None) -> dict:
-    """One run: seed, axes, Pe, steady viscosity (mean, std of the samples, block standard error, and the
-    non-Brownian estimate) over the last strain window (min(5, a third of the run)), η_r = 1 + mean, the steady
-    test, and the ordered fraction of the last frame."""
+    """One run: seed, axes, Pe, the steady η_r of :func:`~densesusp.analysis.steady.steady_viscosity` (mean, block
+    standard error, std of the samples, the non-Brownian estimate and the verdict; its window the one rule of
+    :func:`~densesusp.analysis.rheology.steady_window`), the rheometer's columns and the ordered fraction of the
+    last frame."""
     from .analysis.bond_order import LayerBondOrder
     from .analysis.frame import read_frames
-    from .analysis.rheology import block_average, with_nonbrownian_viscosity
-    from .analysis.steady import steady_test
+    from .analysis.rheology import STRAIN_WINDOW, with_nonbrownian_viscosity
+    from .analysis.steady import steady_viscosity
     from .io.thermo import read_thermo
 
     cfg = RunConfig.load(point_dir / "config.toml")
@@ -247,14 +250,10 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
     t = with_nonbrownian_viscosity(read_thermo(point_dir / "thermo.csv"))
     strain = t["strain"]
     start_strain = float(info.get("start_strain", 0.0))
-    sheared = strain - start_strain
-    total = float(sheared[-1]) if len(sheared) else 0.0
-    # the paper's Δγ = 5 in steady state; shorter runs (frictional continuations): their last third
-    window = window if window is not None else min(5.0, total / 3.0)
-    sel = sheared >= total - window
-    eta = t["viscosity"][sel]
-    mean, se = block_average(eta)
-    test = steady_test(t["viscosity"], int(sel.sum()))
+    window = window if window is not None else STRAIN_WINDOW
+    sv = steady_viscosity(t, start_strain, window)
+    stats = sv["stats"]
+    nan = {"mean": float("nan"), "sem": float("nan"), "std": float("nan")}
     ordered = float("nan")
     frames = list(read_frames(point_dir / "trajectory.gsd", -1, None))
     if frames:
@@ -265,24 +264,27 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
         "peclet": cfg.peclet, "friction": cfg.model.friction, "parent": point.parent if point else None,
     }
     row.update(point.axes if point else {})
+    eta = stats.get("eta_r", nan)
     row.update({
-        "timestep": cfg.run.timestep, "strain_reached": total, "target_strain": cfg.shear.strain, "window": window,
-        "eta_r_mean": 1.0 + mean, "eta_r_sem": se,
-        "viscosity_mean": mean, "viscosity_std": float(np.std(eta)) if len(eta) else float("nan"),
-        "viscosity_sem": se, "ordered_fraction": ordered, "steady": test["steady"],
-        "steady_reason": test["reason"], "drift_z": test["drift_z"],
-        "temperature": float(np.mean(t["temperature"][sel])) if len(eta) else float("nan"),
-        "pressure": float(np.mean(t["pressure"][sel])) if len(eta) else float("nan"),
+        "timestep": cfg.run.timestep, "target_strain": cfg.shear.strain,
+        "strain_reached": float(strain[-1] - start_strain) if len(strain) else 0.0, "window": sv["window"],
+        "eta_r_mean": eta["mean"], "eta_r_sem": eta["sem"], "eta_r_std": eta["std"],
+        "ordered_fraction": ordered, "steady": sv["steady"], "steady_reason": sv["steady_reason"],
+        "drift_z": sv["drift_z"], "temperature": stats.get("temperature", nan)["mean"],
+        "pressure": stats.get("pressure", nan)["mean"],
     })
-    if "viscosity_nonbrownian" in t:  # the same mean without the zero-mean Brownian virial: smaller errors
-        row["viscosity_nonbrownian_mean"], row["viscosity_nonbrownian_sem"] = block_average(
-            t["viscosity_nonbrownian"][sel])
+    if "eta_r_nonbrownian" in stats:  # the same mean without the zero-mean Brownian virial: smaller errors
+        row["eta_r_nonbrownian_mean"] = stats["eta_r_nonbrownian"]["mean"]
+        row["eta_r_nonbrownian_sem"] = stats["eta_r_nonbrownian"]["sem"]
     from .analysis.rheometer import rheometer_row  # N1, N2, Π; the stress-controlled rate; G', G''
 
     row.update(rheometer_row(point_dir, window))
     if "max_overlap" in t:
-        row["max_overlap"] = float(np.nanmax(t["max_overlap"][sel]))
-        row["mean_overlap"] = float(np.nanmean(t["mean_overlap"][sel]))
+        from .analysis.rheology import steady_window
+
+        sel = steady_window(strain, start_strain, window)
+        row["max_overlap"] = float(np.nanmax(t["max_overlap"][sel])) if sel.any() else float("nan")
+        row["mean_overlap"] = float(np.nanmean(t["mean_overlap"][sel])) if sel.any() else float("nan")
     return row
 
 

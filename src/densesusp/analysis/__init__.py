@@ -17,6 +17,7 @@ _WHERE = {
     "histogram_modes": "local_density",
     "RDF3D": "pair_correlation", "InLayerRDF": "pair_correlation", "Rheology": "rheology",
     "block_average": "rheology", "read_thermo": "rheology", "steady_state_start": "rheology",
+    "steady_window": "rheology", "steady_test": "steady", "steady_viscosity": "steady",
     "SteinhardtOrder": "steinhardt", "StressLocalisation": "stress", "TimeAveragedStress": "stress",
     "StructureFactor": "structure_factor",
 }
@@ -42,4 +43,5 @@ __all__ = [
     "LocalVolumeFraction", "StructureFactor", "StressLocalisation", "TimeAveragedStress", "ContactNetwork",
     "SteinhardtOrder", "LayerDomains", "histogram_modes",
     "STEINHARDT_REFERENCE", "Rheology", "read_thermo", "block_average", "steady_state_start", "analyze",
+    "steady_window", "steady_test", "steady_viscosity",
 ]

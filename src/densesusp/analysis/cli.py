@@ -105,10 +105,13 @@ def summary_line(summary: dict) -> str:
         line += (f"; {last['square_domains']} square domain(s), the largest "
                  f"{last['largest_square_domain_layer_fraction']:.2f} of a layer, "
                  f"{last['square_domains_spanning']} spanning")
-    eta = summary.get("rheology", {}).get("stats", {}).get("viscosity")
-    if eta and eta.get("mean") is not None:  # eta_r = 1 + sigma_xz/(eta0 rate): the solvent's 1 included
-        lo, hi = summary["rheology"]["strain_window"]
-        line += f"; eta_r = {1 + eta['mean']:.4g} +- {eta['sem'] or float('nan'):.2g} over strain {lo:.3g}..{hi:.3g}"
+    rheology = summary.get("rheology", {})
+    eta = rheology.get("eta_r")
+    if eta and eta.get("mean") is not None:  # eta_r = 1 + sigma_xz/(eta0 rate): analysis.steady.steady_viscosity
+        lo, hi = rheology["strain_window"]
+        verdict = "steady" if rheology.get("steady") else f"not steady: {rheology.get('steady_reason', '')}"
+        line += (f"; eta_r = {eta['mean']:.4g} +- {eta['sem'] or float('nan'):.2g} over strain {lo:.3g}..{hi:.3g} "
+                 f"({verdict})")
     return line
 
 

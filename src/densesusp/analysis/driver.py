@@ -10,7 +10,9 @@ analysis class to frames ``start:stop:stride`` with a progress bar, and writes i
   ``STRUCTURE_FACTOR_MAX_N`` particles: the cost grows as N²), the hexagonal and square domains (:mod:`.domains`:
   fraction, count, largest and its share of a layer, span, elongation, angle to the flow), mean_local_phi and the
   modes of the local φ distribution, high_stress_fraction, the stress quantile threshold and the local φ modes of the
-  particles above it, contact-network numbers), and the rheology of ``thermo.csv`` when present;
+  particles above it, contact-network numbers), and the rheology of ``thermo.csv`` when present
+  (:func:`~densesusp.analysis.steady.steady_viscosity`: ``eta_r`` mean ± sem, the window, the steady verdict, and
+  the statistics of every thermo column over the window);
 - ``particles.npz``: per particle of the last analysed frame (psi6, psi4, psi6_coarse, psi4_coarse, q4, q6,
   w4hat, w6hat, local_phi, hex_domain and square_domain labels (−1: none), sigma_xz and its parts when present, cluster label with contacts, positions);
 - ``rho_z.csv``, ``psi6_z.csv``, ``gr_xy.csv``, ``gr3d.csv``: profiles of the last frame, with the mean over
@@ -34,7 +36,7 @@ from .domains import KINDS as DOMAIN_KINDS
 from .domains import LayerDomains
 from .local_density import LocalVolumeFraction, histogram_modes
 from .pair_correlation import RDF3D, InLayerRDF
-from .rheology import Rheology
+from .steady import steady_viscosity
 from .steinhardt import SteinhardtOrder
 from .structure_factor import StructureFactor
 from .stress import StressLocalisation, TimeAveragedStress
@@ -249,10 +251,8 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
                                            "quantile_threshold": ta.quantile_threshold}
     thermo = traj.parent / "thermo.csv"
     if thermo.is_file():
-        try:
-            rh = Rheology(window=strain_window).compute(thermo)
-            summary["rheology"] = {"steady_state_strain": rh.steady_state_strain, "strain_window": rh.strain_window,
-                                   "stats": rh.stats}
+        try:  # the one η_r of the run: the same window, mean, error and verdict as report and sweep
+            summary["rheology"] = steady_viscosity(thermo, window=strain_window)
         except (ValueError, StopIteration) as exc:  # a thermo table without the needed columns
             summary["rheology"] = {"error": str(exc)}
         from .rheometer import rheometer_summary  # normal stresses, oscillatory moduli, stress control

@@ -7,7 +7,8 @@ Sign conventions (docs/rheometer.md): σ is the particle contribution to the Cau
     Π  = −(σ_xx + σ_yy + σ_zz)/3         (the particle pressure: positive when the particles push outwards),
 
 Π split by force from the ``pressure_<law>`` columns (−tr σ^law / 3; they add up to Π). Steady values are
-block averages (:func:`densesusp.analysis.rheology.block_average`) over the same strain window as the viscosity.
+block averages (:func:`densesusp.analysis.rheology.block_average`) over the same strain window as the viscosity
+(:func:`densesusp.analysis.rheology.steady_window`, its start from run.json).
 
 Oscillatory shear, γ(t) = γ_m + γ0 sin(ωt + φ): over each whole cycle after a transient the stress is fitted by
 least squares with ``σ_m + Σ_{n=1..5} p_n sin nωt + q_n cos nωt`` (for a cycle sampled uniformly and completely
@@ -21,8 +22,9 @@ Values are means over cycles, errors the standard error of the cycle-to-cycle sc
 σ_xz gets its own G′_1, G″_1 (``parts``), and so does σ_xz without the Brownian pair virial (``nonbrownian``: the
 same mean, as for ``viscosity_nonbrownian``, with smaller errors).
 
-Stress control: the flow-curve viscosity is η = σ*/(η0 ⟨γ̇⟩) (σ* the target, ⟨γ̇⟩ the block-averaged rate); the
-mean of the row-wise σ_xz/γ̇ is biased by the rate's fluctuations and is not used.
+Stress control: the flow-curve viscosity is η = σ*/(η0 ⟨γ̇⟩) (σ* the target, ⟨γ̇⟩ the block-averaged rate; the
+particle part, ``viscosity``) and η_r = 1 + η (``eta_r``; the summary row's ``flow_eta_r``); the mean of the row-wise
+σ_xz/γ̇ is biased by the rate's fluctuations and is not used.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import math
 
 import numpy as np
 
-from .rheology import Rheology, block_average, read_thermo, steady_state_start
+from .rheology import STRAIN_WINDOW, Rheology, block_average, read_thermo, start_strain_of, steady_window
 
 HARMONICS = 5  # highest harmonic in the cycle fits
 MIN_SAMPLES_PER_CYCLE = 4 * HARMONICS + 2
@@ -66,8 +68,10 @@ def _block_ratio(num, den, n_blocks: int = 10) -> tuple[float, float]:
     return ratio, float(np.std(r, ddof=1) / math.sqrt(nb)) if nb > 1 else math.nan
 
 
-def normal_stress_summary(thermo, window: float = 5.0, n_blocks: int = 10) -> dict:
-    """N1, N2, Π and Π by force over the steady strain window; and N1, N2, Π relative to σ_xz (block ratios)."""
+def normal_stress_summary(thermo, window: float = STRAIN_WINDOW, n_blocks: int = 10,
+                          start_strain: float | None = None) -> dict:
+    """N1, N2, Π and Π by force over the steady strain window (:func:`~densesusp.analysis.rheology.steady_window`);
+    and N1, N2, Π relative to σ_xz (block ratios)."""
     if not isinstance(thermo, dict):
         thermo = read_thermo(thermo)
     data = with_normal_stresses(thermo)
@@ -75,9 +79,8 @@ def normal_stress_summary(thermo, window: float = 5.0, n_blocks: int = 10) -> di
         return {"error": "thermo table has no sigma_xx, sigma_yy, sigma_zz columns"}
     laws = sorted(c for c in data if c.startswith("particle_pressure_"))
     columns = ["N1", "N2", "particle_pressure", "sigma_xz"] + laws
-    rh = Rheology(window=window, columns=columns, n_blocks=n_blocks).compute(data)
-    lo, hi = rh.strain_window
-    sel = (np.asarray(data["strain"], dtype=float) >= lo)
+    rh = Rheology(window=window, columns=columns, n_blocks=n_blocks, start_strain=start_strain).compute(data)
+    sel = rh.window_mask
     out = {"strain_window": rh.strain_window, "stats": rh.stats}
     for name in ("N1", "N2", "particle_pressure"):
         mean, se = _block_ratio(data[name][sel], data["sigma_xz"][sel], n_blocks)
@@ -167,26 +170,29 @@ def oscillatory_moduli(time, stress, strain, frequency: float, transient_cycles:
     return out
 
 
-def stress_control_summary(thermo, target: float, eta0: float = 1.0, n_blocks: int = 10) -> dict:
-    """Steady rate and stress of a stress-controlled run: ⟨γ̇⟩, ⟨σ_xz⟩ (≈ target), η = σ*/(η0⟨γ̇⟩), after the
-    transient of the rate (MSER)."""
+def stress_control_summary(thermo, target: float, eta0: float = 1.0, n_blocks: int = 10,
+                           window: float = STRAIN_WINDOW, start_strain: float | None = None) -> dict:
+    """Steady rate and stress of a stress-controlled run: ⟨γ̇⟩, ⟨σ_xz⟩ (≈ target), η = σ*/(η0⟨γ̇⟩), over the steady
+    window (:func:`~densesusp.analysis.rheology.steady_window`, the rule of every other mean)."""
     if not isinstance(thermo, dict):
         thermo = read_thermo(thermo)
     if "rate" not in thermo:
         return {"error": "thermo table has no 'rate' column"}
     rate = np.asarray(thermo["rate"], dtype=float)
-    start = steady_state_start(rate)
-    r_mean, r_se = block_average(rate[start:], n_blocks)
-    s_mean, s_se = block_average(np.asarray(thermo["sigma_xz"], dtype=float)[start:], n_blocks)
-    eta = target / (eta0 * r_mean) if r_mean > 0 else math.nan
     strain = np.asarray(thermo["strain"], dtype=float)
-    return {"target_stress": target, "steady_state_strain": float(strain[start]) if len(strain) else math.nan,
+    sel = steady_window(strain, start_strain, window)
+    r_mean, r_se = block_average(rate[sel], n_blocks)
+    s_mean, s_se = block_average(np.asarray(thermo["sigma_xz"], dtype=float)[sel], n_blocks)
+    eta = target / (eta0 * r_mean) if r_mean > 0 else math.nan
+    lo = float(strain[sel][0]) if sel.any() else math.nan
+    return {"target_stress": target, "strain_window": [lo, float(strain[-1]) if len(strain) else math.nan],
             "rate": {"mean": r_mean, "sem": r_se}, "sigma_xz": {"mean": s_mean, "sem": s_se},
             "viscosity": {"mean": eta, "sem": eta * r_se / r_mean if r_mean > 0 else math.nan},
+            "eta_r": {"mean": 1.0 + eta, "sem": eta * r_se / r_mean if r_mean > 0 else math.nan},
             "peclet": 0.75 * math.pi * eta0 * r_mean}
 
 
-def rheometer_summary(run_dir, window: float = 5.0) -> dict:
+def rheometer_summary(run_dir, window: float = STRAIN_WINDOW) -> dict:
     """The rheometer part of a run's analysis summary: normal stresses always, and the mode's own numbers
     (oscillatory moduli, or the stress-controlled flow point) from ``config.toml``'s ``[shear]``."""
     from pathlib import Path
@@ -195,7 +201,8 @@ def rheometer_summary(run_dir, window: float = 5.0) -> dict:
 
     run_dir = Path(run_dir)
     thermo = read_thermo(run_dir / "thermo.csv")
-    out = {"normal_stresses": normal_stress_summary(thermo, window)}
+    start_strain = start_strain_of(run_dir)
+    out = {"normal_stresses": normal_stress_summary(thermo, window, start_strain=start_strain)}
     cfg_path = run_dir / "config.toml"
     if not cfg_path.is_file():
         return out
@@ -212,13 +219,14 @@ def rheometer_summary(run_dir, window: float = 5.0) -> dict:
         except ValueError as exc:
             out["oscillatory"] = {"error": str(exc)}
     elif sh.mode == "stress":
-        out["stress_control"] = stress_control_summary(thermo, sh.stress, cfg.model.solvent_viscosity)
+        out["stress_control"] = stress_control_summary(thermo, sh.stress, cfg.model.solvent_viscosity,
+                                                       window=window, start_strain=start_strain)
     return out
 
 
-def rheometer_row(run_dir, window: float = 5.0) -> dict:
+def rheometer_row(run_dir, window: float = STRAIN_WINDOW) -> dict:
     """:func:`rheometer_summary` flattened for a sweep's summary row: ``N1_mean``, ``N1_sem``, ``N2_…``,
-    ``particle_pressure_…``; under stress control ``rate_…`` and ``flow_viscosity_…``; oscillating ``G1_storage_…``,
+    ``particle_pressure_…``; under stress control ``rate_…`` and ``flow_eta_r_…`` (1 + σ*/(η0⟨γ̇⟩)); oscillating ``G1_storage_…``,
     ``G1_loss_…``, ``G3_storage_…``, ``G3_loss_…``."""
     s = rheometer_summary(run_dir, window)
     row = {}
@@ -229,7 +237,7 @@ def rheometer_row(run_dir, window: float = 5.0) -> dict:
     flat = []
     if "stress_control" in s and "rate" in s["stress_control"]:
         sc = s["stress_control"]
-        flat = [("rate", sc["rate"]), ("flow_viscosity", sc["viscosity"])]
+        flat = [("rate", sc["rate"]), ("flow_eta_r", sc["eta_r"])]
     if "oscillatory" in s and "G1_loss" in s["oscillatory"]:
         o = s["oscillatory"]
         flat = [(k, o[k]) for k in ("G1_storage", "G1_loss", "G3_storage", "G3_loss")]

@@ -14,6 +14,8 @@ Given the whole series x (thermo samples in order) and the window (its last ``n_
    does not exceed m − b (an error larger than the value measured means nothing was measured).
 
 :func:`steady_test` returns the verdict with the numbers behind it (``reason`` names the first failed condition).
+:func:`steady_viscosity` is the one steady η_r of a run — window (:func:`~densesusp.analysis.rheology.steady_window`),
+mean, block standard error and verdict — that ``analyze``, ``report``, ``sweep`` and their console lines share.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import math
 
 import numpy as np
 
-from .rheology import block_average, steady_state_start
+from .rheology import STRAIN_WINDOW, block_average, steady_state_start
 
 Z_MAX = 3.0
 MIN_SAMPLES = 20
@@ -60,4 +62,38 @@ def steady_test(x, n_window: int, z_max: float = Z_MAX, min_samples: int = MIN_S
         out["reason"] = f"the window's halves differ by {z:.1f} standard errors (> {z_max:g}): still drifting"
     else:
         out["steady"] = True
+    return out
+
+
+def steady_viscosity(thermo, start_strain: float | None = None, window: float = STRAIN_WINDOW,
+                     columns=None) -> dict:
+    """The one steady η_r of a run (analyze, report, sweep and the console all use this): η_r = 1 + σ_xz/(η0 γ̇)
+    over :func:`~densesusp.analysis.rheology.steady_window`, its block standard error, and the verdict of
+    :func:`steady_test` on η_r with ``baseline = 1`` (the particle part must be positive and resolved).
+
+    ``thermo``: a dict of columns or a path to thermo.csv (then ``start_strain`` defaults to run.json's beside it).
+    Returns {eta_r: {mean, sem, std, n}, strain_window, window, steady_state_strain, stats (every column of
+    ``columns``, default :class:`Rheology`'s), steady, steady_reason, drift_z}.
+    """
+    from pathlib import Path
+
+    from .rheology import Rheology, read_thermo, start_strain_of
+
+    if not isinstance(thermo, dict):
+        if start_strain is None:
+            start_strain = start_strain_of(Path(thermo).parent)
+        thermo = read_thermo(thermo)
+    kwargs = {"columns": tuple(columns)} if columns is not None else {}
+    rh = Rheology(window=window, start_strain=start_strain, **kwargs).compute(thermo)
+    nan = {"mean": math.nan, "sem": math.nan, "std": math.nan, "n": 0}
+    eta = rh.stats.get("eta_r", nan)
+    out = {"eta_r": eta, "strain_window": list(rh.strain_window), "window": rh.window_width,
+           "steady_state_strain": rh.steady_state_strain, "stats": rh.stats}
+    if "eta_r" in thermo:
+        series = np.asarray(thermo["eta_r"], dtype=float)
+        n_window = int(np.isfinite(series[rh.window_mask]).sum())
+        test = steady_test(series, n_window, baseline=1.0)
+    else:
+        test = {"steady": False, "reason": "no eta_r column in the thermo table", "drift_z": math.nan}
+    out.update(steady=bool(test["steady"]), steady_reason=test["reason"], drift_z=test["drift_z"])
     return out

@@ -3,8 +3,8 @@
     σ = (1/V) [ Σ_laws Σ_pairs ½ d ⊗ F  +  N S  −  Σ_i m v' ⊗ v' ],   v' = v − u∞(r),  ω' = ω − Ω∞
 
 A row holds ``step``, ``time``, ``strain``, the total stress components ``sigma_αβ``, ``pressure`` = −tr σ/3,
-``temperature`` (Σ m v'² / (3N − 3)), ``temperature_rot`` (Σ I ω'² / 3N), ``viscosity`` = σ_xz / (η0 γ̇)
-(NaN at rest), ``viscosity_r`` = 1 + viscosity, and per part (each force law of :data:`densesusp.model.FORCE_LAWS`,
+``temperature`` (Σ m v'² / (3N − 3)), ``temperature_rot`` (Σ I ω'² / 3N), ``eta_r`` = 1 + σ_xz / (η0 γ̇) (the
+relative viscosity η/η0; NaN at rest), and per part (each force law of :data:`densesusp.model.FORCE_LAWS`,
 ``stresslet``, ``kinetic``) ``sigma_xz_<part>`` and ``pressure_<part>``. Each engine supplies the parts as
 stress × volume tensors; the native engine computes the temperatures here, LAMMPS has its own.
 
@@ -42,8 +42,7 @@ def stress_row(state, total: np.ndarray, parts: dict, eta0: float, rate: float, 
         "temperature": temperature,
         "temperature_rot": temperature_rot,
     }
-    row["viscosity"] = total[0, 2] / (eta0 * rate) if rate > 0 else float("nan")
-    row["viscosity_r"] = 1.0 + row["viscosity"]
+    row["eta_r"] = 1.0 + total[0, 2] / (eta0 * rate) if rate > 0 else float("nan")
     for name, tensor in parts.items():
         row[f"sigma_xz_{name}"] = tensor[0, 2] / volume
     for name, tensor in parts.items():

@@ -1,4 +1,8 @@
-"""thermo.csv: one row per sample (step, time, strain, rate, stress split by force, pressure, temperatures, viscosity).
+"""thermo.csv: one row per sample (step, time, strain, rate, η_r, stress split by force, pressure, temperatures).
+
+The relative viscosity η/η0 = 1 + σ_xz/(η0 γ̇) is the column ``eta_r``. Tables written before it was named so hold
+``viscosity`` (= η_r − 1) and ``viscosity_r`` (= η_r): :func:`read_thermo` returns them as ``eta_r`` (and drops the
+old names, so that every reader sees one name; docs/data_model.md).
 
 Rows are flushed as they are written, so a killed run loses nothing that was sampled. On resume the table is
 truncated to the rows at or before the checkpoint step, so no sample is duplicated or lost. Lines end in ``\n``
@@ -13,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-FIRST_COLUMNS = ["step", "time", "strain", "rate", "dt", "viscosity", "viscosity_r", "sigma_xz", "sigma_zx", "pressure",
-                 "temperature", "temperature_rot"]
+FIRST_COLUMNS = ["step", "time", "strain", "rate", "dt", "eta_r", "sigma_xz", "sigma_zx", "pressure", "temperature",
+                 "temperature_rot"]
 
 
 def _format(value) -> str:
@@ -66,8 +70,20 @@ def truncate_after(path: Path, step: int) -> None:
     tmp.replace(path)
 
 
+def with_eta_r(columns: dict) -> dict:
+    """Columns with the old viscosity names of an earlier thermo.csv as ``eta_r`` (``viscosity_r`` as it is,
+    ``viscosity`` + 1), the old names dropped; a table with ``eta_r`` is returned unchanged."""
+    if "eta_r" in columns or not {"viscosity", "viscosity_r"} & set(columns):
+        return columns
+    out = {k: v for k, v in columns.items() if k not in ("viscosity", "viscosity_r")}
+    out["eta_r"] = (np.asarray(columns["viscosity_r"], dtype=float) if "viscosity_r" in columns
+                    else 1.0 + np.asarray(columns["viscosity"], dtype=float))
+    return out
+
+
 def read_thermo(path: str | Path) -> dict[str, np.ndarray]:
-    """thermo.csv as a dict of float columns (non-numeric or missing cells are NaN; ``pandas.read_csv`` works too)."""
+    """thermo.csv as a dict of float columns (non-numeric or missing cells are NaN; ``pandas.read_csv`` works too);
+    an old table's ``viscosity``/``viscosity_r`` read as ``eta_r`` (:func:`with_eta_r`)."""
     with open(path, newline="") as fh:
         reader = csv.reader(fh)
         header = [h.strip() for h in next(reader)]
@@ -79,4 +95,4 @@ def read_thermo(path: str | Path) -> dict[str, np.ndarray]:
                 data[k, c] = float(cell)
             except ValueError:
                 pass
-    return {name: data[:, c] for c, name in enumerate(header)}
+    return with_eta_r({name: data[:, c] for c, name in enumerate(header)})

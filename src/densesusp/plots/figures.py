@@ -407,8 +407,8 @@ def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]],
             if run is None or not (run / "thermo.csv").exists():
                 continue
             t = with_nonbrownian_viscosity(read_thermo(run / "thermo.csv"))
-            key = "viscosity_nonbrownian" if "viscosity_nonbrownian" in t else "viscosity"
-            s_mid, eta = strain_binned(t["strain"], 1.0 + np.asarray(t[key]))
+            key = "eta_r_nonbrownian" if "eta_r_nonbrownian" in t else "eta_r"
+            s_mid, eta = strain_binned(t["strain"], np.asarray(t[key]))
             ax1.plot(s_mid, np.where(eta > 0, eta, np.nan), style, color=color, lw=1.5, label=f"γ̇ = {rate:g}{tag}")
             s, f = ordered_fraction_series(run / "trajectory.gsd")
             if len(s):

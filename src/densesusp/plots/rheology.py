@@ -1,7 +1,6 @@
 """Rheology plots from a run directory's thermo.csv: the relative viscosity against strain, split by force.
 
-η_r = η/η0 = 1 + σ_xz/(η0 γ̇) (thermo's ``viscosity`` column is the particle part σ_xz/(η0 γ̇) = η_r − 1): the
-quantity of the sweep's η_r–Pe figure and of the report's answer. The split shows each force's σ_xz/(η0 γ̇), which
+η_r = η/η0 = 1 + σ_xz/(η0 γ̇) (thermo's ``eta_r`` column): the quantity of the sweep's η_r–Pe figure and of the report's answer. The split shows each force's σ_xz/(η0 γ̇), which
 add up to η_r − 1.
 """
 
@@ -32,7 +31,7 @@ def plot_viscosity_vs_strain(run_dir: str | Path, out: str | Path | None = None,
     run_dir = Path(run_dir)
     data = read_thermo(run_dir / "thermo.csv")
     strain = data["strain"]
-    eta = 1.0 + np.asarray(data["viscosity"], dtype=float)
+    eta = np.asarray(data["eta_r"], dtype=float)
     window = max(1, len(eta) // 50)
     rate = data["rate"] if "rate" in data else _rate(run_dir)  # the controlled or oscillating rate, row by row
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
