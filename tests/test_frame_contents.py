@@ -116,7 +116,8 @@ def test_analyze_report_and_view_of_lean_frames_skip_stress_with_a_note(tmp_path
     err = capsys.readouterr().err
     assert "note: the frames hold no per-particle stress" in err and "Traceback" not in err
     summary = json.loads((run / "analysis" / "summary.json").read_text())
-    assert len(summary["notes"]) == 1 and "high_stress_fraction" not in summary["last"]
+    stress_notes = [n for n in summary["notes"] if "per-particle stress" in n]
+    assert len(stress_notes) == 1 and "high_stress_fraction" not in summary["last"]
     assert cli.main(["report", str(run)]) == 0
     page = (run / "report.html").read_text()
     assert "note: the frames hold no per-particle stress" in page

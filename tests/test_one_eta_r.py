@@ -75,3 +75,26 @@ def test_a_run_whose_transient_fills_the_window_is_not_steady_anywhere(tmp_path)
     assert summary["steady"] is False and row["steady"] is False
     assert row["steady_reason"] == summary["steady_reason"] != ""
     assert row["eta_r_mean"] == pytest.approx(summary["eta_r"]["mean"], rel=1e-12)
+
+
+def test_summary_json_describes_every_key_and_notes_every_clamp(tmp_path):
+    """A small box (8 x 8 x 6 close-packed layers: 5.4 d high): the local-φ radius is clamped to 0.49 × 5.4 d, the
+    g(r) ranges too; summary.json says so in parameters and notes, and the report's caption gives the value used."""
+    from densesusp.analysis.summary_schema import SCHEMA_VERSION, undefined
+
+    run, strain, eta = _run(tmp_path)
+    summary = json.loads(json.dumps(analyze(run, progress=False), default=float))
+    assert summary["schema"]["version"] == SCHEMA_VERSION and "d = m = kT" in summary["schema"]["units"]
+    assert "docs/data_model.md" in summary["schema"]["docs"]
+    assert undefined(summary) == []  # every key, parameter and per-frame scalar has a unit and meaning
+    p = summary["parameters"]
+    lz = 6 * 0.9
+    assert p["local_phi_radius"] == pytest.approx(0.49 * lz) and p["local_phi_radius_requested"] == 5.0
+    assert summary["last"]["local_phi_radius"] == pytest.approx(0.49 * lz)
+    assert p["gr3d_r_max"] <= 0.45 * lz + 1e-9
+    assert p["strain_window"] == pytest.approx(2.0) and p["strain_window_requested"] == 5.0
+    notes = " | ".join(summary["notes"])
+    assert f"local_phi_radius clamped from 5 d to {0.49 * lz:.4g} d" in notes
+    assert "gr3d_r_max" in notes and "strain_window shortened from 5 to 2" in notes
+    page = write_report(run, view=False).read_text()
+    assert f"within {0.49 * lz:.3g} d" in page and "5 d spheres" not in page

@@ -38,8 +38,10 @@ CAPTIONS = {
     "inlayer_gr": "In-layer pair correlation g(r_xy, z) at several heights.",
     "psi6_vs_strain": "ψ6(z) against strain: ordered layers as bright bands.",
     "layer_snapshots": "The densest layer seen from above, coloured by ψ6 and by ψ4.",
-    "local_phi_snapshot": "A slab coloured by the local volume fraction (5 d spheres).",
-    "stress_localisation": "Local φ of all vs high-stress particles, and the per-particle σ_xz distribution.",
+    "local_phi_snapshot": "A slab coloured by the local volume fraction within {local_phi_radius} d of each "
+                          "particle.",
+    "stress_localisation": "Local φ (within {local_phi_radius} d) of all vs high-stress particles, and the "
+                           "per-particle σ_xz distribution.",
     "steinhardt_maps": "q4–q6 and ŵ4–ŵ6 of every particle with the fcc, hcp and bcc values.",
     "contact_network": "Contacts between high-stress particles (friction).",
     "stress_through_switch": "Shear stress through the switch from frictionless to frictional contacts.",
@@ -94,6 +96,16 @@ def run_figures(run_dir: Path, out: Path) -> dict[str, Path]:
         if sk is not None:
             figs["structure_factor"] = sk
     return figs
+
+
+def caption_values(run_dir: Path | None) -> dict[str, str]:
+    """The values the captions name, as the figures used them (the local-φ radius of the last frame's box)."""
+    from .analysis.frame import read_frames
+    from .analysis.local_density import RADIUS, local_phi_radius
+
+    traj = run_dir / "trajectory.gsd" if run_dir is not None else None
+    last = next(read_frames(traj, -1), None) if traj is not None and traj.exists() else None
+    return {"local_phi_radius": f"{local_phi_radius(last.box) if last is not None else RADIUS:.3g}"}
 
 
 def run_notes(run_dir: Path) -> list[str]:
@@ -302,9 +314,12 @@ def write_report(directory: str | Path, out: str | Path | None = None, view: boo
 
         view_html = view_section(view_dir)
     parts = [f'<p class="warn">note: {html.escape(n)}</p>' for n in notes]
+    values = caption_values(view_dir)
     for name, path in figs.items():
         base = name.replace("_friction", "")
         caption = CAPTIONS.get(base, name) + (" (frictional point)" if name.endswith("_friction") else "")
+        for key, value in values.items():
+            caption = caption.replace("{" + key + "}", value)
         parts.append(f"<figure>{_img(path)}<figcaption>{html.escape(caption)}</figcaption></figure>")
     page = PAGE.format(title=html.escape(title), answer=answer, tables=tables, figures="\n".join(parts),
                        view=view_html, config=html.escape(config_text))

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from .base import TrajectoryAnalysis
 from .bond_order import LayerBondOrder
 from .contacts import ContactNetwork
@@ -34,9 +35,11 @@ from .density import DensityProfile
 from .frame import missing_notes, resolve_trajectory, run_has_friction
 from .domains import KINDS as DOMAIN_KINDS
 from .domains import LayerDomains
-from .local_density import LocalVolumeFraction, histogram_modes
+from .local_density import RADIUS as LOCAL_PHI_RADIUS
+from .local_density import LocalVolumeFraction, histogram_modes, local_phi_radius
 from .pair_correlation import RDF3D, InLayerRDF
 from .steady import steady_viscosity
+from .summary_schema import describe
 from .steinhardt import SteinhardtOrder
 from .structure_factor import StructureFactor
 from .stress import StressLocalisation, TimeAveragedStress
@@ -68,21 +71,34 @@ def _clean(x):
 STRUCTURE_FACTOR_MAX_N = 40000  # S(k) over the first-peak shell: 0.2 s at N = 2048, 3.4 s at 16,000, 83 s at 108,000
 
 
-def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5.0, local_radius=5.0,
+def frame_ranges(frame, gr_r_max: float = 5.0, local_radius: float = LOCAL_PHI_RADIUS) -> tuple[dict, list[str]]:
+    """The ranges a frame's box allows — the local-φ radius, g(r_xy)'s and the 3D g(r)'s r_max — and a note for
+    each one clamped below what was asked (summary.json: ``parameters`` and ``notes``)."""
+    box = frame.box
+    used = {"local_phi_radius": local_phi_radius(box, local_radius),
+            "gr_xy_r_max": min(gr_r_max, 0.999 * 0.5 * min(box.lx, box.ly)),
+            "gr3d_r_max": min(gr_r_max, 0.9 * 0.5 * min(box.lx, box.ly, box.lz))}
+    asked = {"local_phi_radius": local_radius, "gr_xy_r_max": gr_r_max, "gr3d_r_max": gr_r_max}
+    why = {"local_phi_radius": "0.49 x the smallest box length", "gr_xy_r_max": "half the smallest in-plane length",
+           "gr3d_r_max": "0.45 x the smallest box length"}
+    notes = [f"{k} clamped from {asked[k]:g} d to {used[k]:.4g} d ({why[k]}, box {box.lx:.4g} x {box.ly:.4g} x "
+             f"{box.lz:.4g} d)" for k in used if used[k] < asked[k]]
+    return used, notes
+
+
+def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5.0, local_radius=LOCAL_PHI_RADIUS,
                   stress_threshold=15000.0, stress_quantile=0.99, contacts=True, steinhardt=True, rdf3d=True,
                   gr_xy=True, domains=True):
     """All observables of one frame: returns (scalars dict, objects dict)."""
-    box = frame.box
-    half = 0.5 * min(box.lx, box.ly, box.lz)
+    ranges, _ = frame_ranges(frame, gr_r_max, local_radius)
     objs = {}
     objs["density"] = DensityProfile().compute(frame)
     objs["order"] = LayerBondOrder(layer_tolerance=layer_tolerance, mode=psi_mode).compute(frame)
-    objs["local_phi"] = LocalVolumeFraction(min(local_radius, 0.999 * half)).compute(frame)
+    objs["local_phi"] = LocalVolumeFraction(ranges["local_phi_radius"]).compute(frame)
     if gr_xy:
-        objs["gr_xy"] = InLayerRDF(r_max=min(gr_r_max, 0.999 * 0.5 * min(box.lx, box.ly)),
-                                   layer_tolerance=layer_tolerance).compute(frame)
+        objs["gr_xy"] = InLayerRDF(r_max=ranges["gr_xy_r_max"], layer_tolerance=layer_tolerance).compute(frame)
     if rdf3d:
-        objs["gr3d"] = RDF3D(r_max=min(gr_r_max, 0.9 * half)).compute(frame)
+        objs["gr3d"] = RDF3D(r_max=ranges["gr3d_r_max"]).compute(frame)
     if steinhardt:
         objs["steinhardt"] = SteinhardtOrder().compute(frame)
     if frame.n <= STRUCTURE_FACTOR_MAX_N:
@@ -101,7 +117,7 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         "layered": d.layered, "layer_spacing": d.layer_spacing, "n_layers": d.n_layers, "layer_contrast": d.contrast,
         "layer_noise_contrast": d.noise_contrast,
         "mean_local_phi": float(lp.local_phi.mean()), "std_local_phi": float(lp.local_phi.std()),
-        "local_phi_radius": lp.radius,  # 5 d unless the box is smaller than 10 d
+        "local_phi_radius": lp.radius,  # 5 d unless the box is smaller (frame_ranges)
     }
     if domains:
         objs["domains"] = LayerDomains(layer_tolerance=layer_tolerance).compute(
@@ -234,15 +250,27 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
     g3 = objs["gr3d"]
     _write_csv(out / "gr3d.csv", ["r", "g", "g_mean"], [g3.r, g3.gr, sums["gr3d"] / nf])
     # ------------------------------------------------------------ summary
+    ranges, notes = frame_ranges(frame)
+    if g3.r.size and g3.r[-1] + 0.5 * (g3.r[1] - g3.r[0]) < ranges["gr3d_r_max"] - 1e-9:  # RDF3D's own limit
+        reached = float(g3.r[-1] + 0.5 * (g3.r[1] - g3.r[0]))
+        notes.append(f"gr3d_r_max: the 3D g(r) reaches {reached:.4g} d, not {ranges['gr3d_r_max']:.4g} d (half the "
+                     "sheared box's smallest width)")
+        ranges["gr3d_r_max"] = reached
+    if frame.n > STRUCTURE_FACTOR_MAX_N:
+        notes.append(f"structure factor not computed: N = {frame.n} > {STRUCTURE_FACTOR_MAX_N} (its cost grows as "
+                     "N^2)")
     summary = {
+        "schema": describe(), "densesusp_version": __version__,
         "trajectory": str(traj), "frames": indices, "n_frames_total": n_total,
-        "parameters": {"layer_tolerance": layer_tolerance, "psi_mode": psi_mode, "ordered_threshold": 0.6,
-                       "slice_width": 2.0, "local_phi_radius": 5.0, "stress_threshold": stress_threshold,
-                       "stress_quantile": stress_quantile, "steinhardt_neighbors": 12, "gr_bin": 0.05},
+        "parameters": {"frames": [start, stop, stride], "layer_tolerance": layer_tolerance, "psi_mode": psi_mode,
+                       "ordered_threshold": 0.6, "slice_width": 2.0, "local_phi_radius_requested": LOCAL_PHI_RADIUS,
+                       "gr_r_max_requested": 5.0, **ranges, "gr_bin": 0.05,
+                       "structure_factor": frame.n <= STRUCTURE_FACTOR_MAX_N, "stress_threshold": stress_threshold,
+                       "stress_quantile": stress_quantile, "steinhardt_neighbors": 12},
         "per_frame": per_frame,
         "last": per_frame[-1],
         "layer_peaks_last": objs["density"].peaks.tolist(),
-        "notes": missing_notes(frame, run_has_friction(traj.parent)),
+        "notes": missing_notes(frame, run_has_friction(traj.parent)) + notes,
     }
     if frame.stress is not None and tavg.n_frames > 1:
         ta = StressLocalisation(stress_threshold, stress_quantile).compute(sigma_xz=tavg.sigma_xz,
@@ -251,13 +279,22 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
                                            "quantile_threshold": ta.quantile_threshold}
     thermo = traj.parent / "thermo.csv"
     if thermo.is_file():
+        summary["parameters"]["strain_window_requested"] = strain_window
         try:  # the one η_r of the run: the same window, mean, error and verdict as report and sweep
             summary["rheology"] = steady_viscosity(thermo, window=strain_window)
+            used = summary["rheology"]["window"]
+            summary["parameters"]["strain_window"] = used
+            if used < strain_window:
+                summary["notes"].append(f"strain_window shortened from {strain_window:g} to {used:.4g}: a third of "
+                                        "the strain the run travelled (the steady window rule, docs/data_model.md)")
         except (ValueError, StopIteration) as exc:  # a thermo table without the needed columns
             summary["rheology"] = {"error": str(exc)}
+            summary["notes"].append(f"rheology not computed: {exc}")
         from .rheometer import rheometer_summary  # normal stresses, oscillatory moduli, stress control
 
         summary["rheometer"] = rheometer_summary(traj.parent, strain_window)
+    else:
+        summary["notes"].append(f"rheology not computed: no thermo.csv beside {traj.name}")
     with open(out / "summary.json", "w") as fh:
         json.dump(_clean(summary), fh, indent=1)
     return summary

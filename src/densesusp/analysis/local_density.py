@@ -23,6 +23,13 @@ from .neighbors import sphere_counts
 
 PHI_BINS = np.linspace(0.3, 0.8, 101)  # the φ_l histogram edges everywhere (bin 0.005)
 PHI_BINS.flags.writeable = False  # shared by every instance
+RADIUS = 5.0  # the paper's R (d)
+
+
+def local_phi_radius(box, radius: float = RADIUS) -> float:
+    """The radius analyze, report and the figures use: ``radius``, or 0.49 × the smallest box length when that is
+    smaller (the sphere must fit in the periodic box; summary.json notes the clamp)."""
+    return float(min(radius, 0.49 * min(box.lx, box.ly, box.lz)))
 
 
 class LocalVolumeFraction(Compute):

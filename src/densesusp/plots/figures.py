@@ -15,7 +15,7 @@ import numpy as np
 from ..analysis.bond_order import LayerBondOrder
 from ..analysis.density import DensityProfile
 from ..analysis.domains import LayerDomains
-from ..analysis.local_density import LocalVolumeFraction, histogram_modes
+from ..analysis.local_density import LocalVolumeFraction, histogram_modes, local_phi_radius
 from ..analysis.pair_correlation import InLayerRDF
 from ..analysis.steinhardt import REFERENCE as STEINHARDT_REFERENCE
 from ..analysis.steinhardt import SteinhardtOrder
@@ -169,9 +169,10 @@ def layer_snapshots(frame, out: Path | None) -> Path:
 
 
 def local_phi_snapshot(frame, out: Path) -> Path:
-    """A slab through the box (x–z, |y − Ly/2| < 1) coloured by the local volume fraction within 5 d."""
+    """A slab through the box (x–z, |y − Ly/2| < 1) coloured by the local volume fraction within
+    :func:`~densesusp.analysis.local_density.local_phi_radius` (5 d, less in a small box)."""
     plt = _plt()
-    radius = min(5.0, 0.49 * min(frame.box.lx, frame.box.ly, frame.box.lz))
+    radius = local_phi_radius(frame.box)
     lp = LocalVolumeFraction(radius).compute(frame)
     sel = np.abs(frame.positions[:, 1] - 0.5 * frame.box.ly) < 1.0
     fig, ax = plt.subplots(figsize=(6.5, 5.5), constrained_layout=True)
@@ -238,7 +239,7 @@ def stress_localisation(frame, out: Path) -> Path | None:
     if frame.stress is None:
         return None
     plt = _plt()
-    radius = min(5.0, 0.49 * min(frame.box.lx, frame.box.ly, frame.box.lz))
+    radius = local_phi_radius(frame.box)
     lp = LocalVolumeFraction(radius).compute(frame)
     st = StressLocalisation().compute(frame, local_phi=lp.local_phi)
     high = st.high_stress if st.high_stress.any() else st.sigma_xz >= st.quantile_threshold
@@ -250,7 +251,7 @@ def stress_localisation(frame, out: Path) -> Path | None:
         a1.axvline(phi, color="C0", ls=":", lw=1)
         a1.annotate(f" {phi:.3f}", (phi, 0.97), xycoords=("data", "axes fraction"), ha="left", va="top",
                     fontsize=8, color="C0")
-    a1.set_xlabel("local φ (dotted: the modes)")
+    a1.set_xlabel(f"local φ within {radius:.3g} d (dotted: the modes)")
     a1.set_ylabel("probability density")
     a1.legend(frameon=False)
     a2.hist(st.sigma_xz, bins=80, log=True, color="C2")

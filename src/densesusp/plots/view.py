@@ -39,11 +39,11 @@ def _b64(array, dtype) -> str:
 def frame_fields(frame) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The colourings of the module docstring for one frame, and its contact pairs (Nb × 2)."""
     from ..analysis.bond_order import LayerBondOrder
-    from ..analysis.local_density import LocalVolumeFraction
+    from ..analysis.local_density import LocalVolumeFraction, local_phi_radius
     from ..analysis.neighbors import sphere_pairs
 
     order = LayerBondOrder().compute(frame)
-    radius = min(5.0, 0.49 * min(frame.box.lx, frame.box.ly, frame.box.lz))
+    radius = local_phi_radius(frame.box)
     fields = {"psi6": order.psi6, "psi4": order.psi4,
               "local_phi": LocalVolumeFraction(radius).compute(frame).local_phi}
     if frame.stress is not None:
