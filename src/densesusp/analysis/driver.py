@@ -27,7 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
 from .base import TrajectoryAnalysis
 from .bond_order import LayerBondOrder
 from .contacts import ContactNetwork
@@ -39,7 +38,7 @@ from .local_density import RADIUS as LOCAL_PHI_RADIUS
 from .local_density import LocalVolumeFraction, histogram_modes, local_phi_radius
 from .pair_correlation import RDF3D, InLayerRDF
 from .steady import steady_viscosity
-from .summary_schema import describe
+from .summary_schema import describe, writer_version
 from .steinhardt import SteinhardtOrder
 from .structure_factor import StructureFactor
 from .stress import StressLocalisation, TimeAveragedStress
@@ -260,7 +259,7 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
         notes.append(f"structure factor not computed: N = {frame.n} > {STRUCTURE_FACTOR_MAX_N} (its cost grows as "
                      "N^2)")
     summary = {
-        "schema": describe(), "densesusp_version": __version__,
+        "schema": describe(), "densesusp_version": writer_version(),
         "trajectory": str(traj), "frames": indices, "n_frames_total": n_total,
         "parameters": {"frames": [start, stop, stride], "layer_tolerance": layer_tolerance, "psi_mode": psi_mode,
                        "ordered_threshold": 0.6, "slice_width": 2.0, "local_phi_radius_requested": LOCAL_PHI_RADIUS,

@@ -121,6 +121,16 @@ def _expand(table: dict) -> dict:
     return out
 
 
+def writer_version() -> str | None:
+    """The installed densesusp's version (None when it is not installed, e.g. run from a source tree)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("densesusp")
+    except PackageNotFoundError:
+        return None
+
+
 def describe() -> dict:
     """The ``schema`` block of summary.json."""
     return {"version": SCHEMA_VERSION, "units": UNITS, "docs": DOCS,
