@@ -222,7 +222,7 @@ def cmd_lammps_deck(args) -> int:
 def cmd_import_lammps(args) -> int:
     from .lammps_deck import import_lammps
 
-    import_lammps(args.run_dir, log=_log)
+    import_lammps(args.run_dir, log=(lambda m: None) if args.quiet else _log)
     return 0
 
 
@@ -242,12 +242,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"densesusp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
+    def quiet(p):
+        p.add_argument("--quiet", action="store_true",
+                       help="no progress output (a bar on a terminal, plain lines in a log file otherwise)")
+
     def common(p, config_required=True):
         p.add_argument("config", nargs=None if config_required else "?", type=Path,
                        help="TOML run configuration (sections [system] [model] [shear] [prepare] [run])")
         p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                        help="override one config value, e.g. --set shear.rate=1.0 (repeatable)")
-        p.add_argument("--quiet", action="store_true", help="no progress bars")
+        quiet(p)
 
     p = sub.add_parser("run", help="prepare (unless --from) and shear; resumes an existing run directory",
                        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
@@ -275,10 +279,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="the paper's figures and a self-contained report.html for a run or sweep")
     p.add_argument("directory", type=Path, help="a run directory or a sweep directory")
+    quiet(p)
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("plot", help="viscosity against strain of a run directory (PNG)")
     p.add_argument("run_dir", type=Path)
+    quiet(p)
     p.set_defaults(func=cmd_plot)
 
     # ---- densesusp view (interactive 3D view of one frame)
@@ -289,6 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir", type=Path, help="a run directory (trajectory.gsd) or a .gsd file")
     p.add_argument("--frame", type=int, default=-1, help="frame index (default -1: the last)")
     p.add_argument("--out", type=Path, help="output file (default RUN/view.html)")
+    quiet(p)
     p.set_defaults(func=cmd_view)
 
     # ---- a LAMMPS run outside densesusp (docs/lammps_engine.md, "Beyond one machine")
@@ -308,6 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "deck of densesusp lammps-deck) and write RUN/thermo.csv, trajectory.gsd and "
                                    "checkpoint.npz in model units, for densesusp analyze/report.")
     p.add_argument("run_dir", type=Path)
+    quiet(p)
     p.set_defaults(func=cmd_import_lammps)
 
     from .analysis import cli as analysis_cli  # argparse only: the analysis package imports lazily

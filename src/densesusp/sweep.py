@@ -35,7 +35,6 @@ import logging
 import math
 import multiprocessing
 import os
-import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -158,9 +157,13 @@ def _run_point(point_config_toml: str, point_dir: str, start: str) -> str:
 
 
 def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = None, log=logger.info,
-              progress: bool = True) -> list[dict]:
+              progress: bool = False) -> list[dict]:
     """Run every point of ``config.sweep`` under ``out_dir`` (resumable); returns the summary rows (one per run)
-    and writes summary.csv/json and ensemble.csv/json (per point over the seeds)."""
+    and writes summary.csv/json and ensemble.csv/json (per point over the seeds).
+
+    Silent by default: messages go to ``log`` (the ``densesusp`` logger, which prints nothing unless the caller
+    configures logging); ``progress=True`` shows the points done and the preparation stages on stderr (a bar on a
+    terminal, plain lines elsewhere: :class:`densesusp.progress.Progress`)."""
     from .protocol import prepare
 
     parallel = parallel if parallel is not None else config.sweep.parallel
@@ -187,11 +190,10 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
             prepare(p.config, path.parent, log=log, progress=progress)
     by_name = {p.name: p for p in points}
     children = {p.name: [c for c in points if c.parent == p.name] for p in points if not p.friction}
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    from .progress import Progress
 
-        bar = tqdm(total=len(points), desc="sweep points", unit="point", file=sys.stderr)
+    bar = Progress(len(points), 0, progress, "sweep", "point")
+    n_done = 0
 
     def job(p: SweepPoint):
         point_dir = out / "points" / p.name
@@ -202,8 +204,9 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
         return p.config.to_toml(), str(point_dir), start
 
     def finished(name: str) -> None:
-        if bar is not None:
-            bar.update(1)
+        nonlocal n_done
+        n_done += 1
+        bar.update(n_done)
         log(f"sweep: point {name} done")
 
     # a frictional point starts as soon as its frictionless parent is done (not after all of them)
@@ -226,8 +229,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
                     finished(p.name)
                     for c in children.get(p.name, []):
                         pending[pool.submit(_run_point, *job(c))] = c
-    if bar is not None:
-        bar.close()
+    bar.close()
     rows = [summarize_point(out / "points" / p.name, p) for p in points]
     write_summary(out, rows)
     write_ensemble(out, ensemble(rows))

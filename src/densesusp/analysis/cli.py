@@ -24,7 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                    help="high-stress threshold on sigma^i_xz (stress x volume, kT)")
     p.add_argument("--stress-quantile", type=float, default=0.99, help="high-stress selection by quantile")
     p.add_argument("--strain-window", type=float, default=5.0, help="steady-state strain window of thermo.csv")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", "--no-progress", dest="quiet", action="store_true",
+                   help="no progress bar or lines (--no-progress: the old name)")
     return p
 
 
@@ -78,7 +79,7 @@ def run_from_args(args) -> int:
 
     check_args(args)
     summary = analyze(args.path, args.out, start=args.start, stop=args.stop, stride=args.stride,
-                      progress=not args.no_progress, layer_tolerance=args.layer_tolerance, psi_mode=args.psi_mode,
+                      progress=not args.quiet, layer_tolerance=args.layer_tolerance, psi_mode=args.psi_mode,
                       stress_threshold=args.stress_threshold, stress_quantile=args.stress_quantile,
                       strain_window=args.strain_window)
     print(summary_line(summary))

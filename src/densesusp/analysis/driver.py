@@ -184,12 +184,13 @@ class RunAnalysis(TrajectoryAnalysis):
         self.last = (frame, objs)
 
 
-def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride: int = 1, progress: bool = True,
+def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride: int = 1, progress: bool = False,
             layer_tolerance: float = 0.45, psi_mode: str = "nearest", stress_threshold: float = 15000.0,
             stress_quantile: float = 0.99, strain_window: float = 5.0) -> dict:
     """Analyse frames ``start:stop:stride`` of a run; writes into ``out_dir`` (default RUN/analysis).
 
-    Returns the summary dict (also written as summary.json).
+    Returns the summary dict (also written as summary.json). ``progress``: frames done on stderr (a bar on a
+    terminal, plain lines elsewhere: :class:`densesusp.progress.Progress`); silent by default.
     """
     traj = resolve_trajectory(path)
     out = Path(out_dir) if out_dir is not None else traj.parent / "analysis"
@@ -201,11 +202,10 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
     def tick(frame):
         nonlocal bar
         if bar is None:
-            from tqdm import tqdm
+            from ..progress import Progress
 
-            bar = tqdm(total=len(ra.frames), desc="analyze", unit="frame")
-        bar.update(1)
-        bar.set_postfix(strain=f"{frame.strain:.3g}", ordered=f"{ra.per_frame[-1]['ordered_fraction']:.2f}")
+            bar = Progress(len(ra.frames), 0, True, "analyze", "frame")
+        bar.update(len(ra.per_frame))
 
     try:
         ra.run(traj, start, stop, stride, progress=tick if progress else None)
