@@ -98,3 +98,21 @@ def test_summary_json_describes_every_key_and_notes_every_clamp(tmp_path):
     assert "gr3d_r_max" in notes and "strain_window shortened from 5 to 2" in notes
     page = write_report(run, view=False).read_text()
     assert f"within {0.49 * lz:.3g} d" in page and "5 d spheres" not in page
+
+
+def test_a_negative_viscosity_is_not_steady_in_the_summary_or_the_report(tmp_path):
+    run, strain, eta = _run(tmp_path)
+    lines = (run / "thermo.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    k = header.index("eta_r")
+    rng = np.random.default_rng(1)
+    rows = []
+    for line in lines[1:]:  # η_r = 0.7: the particles' shear stress is negative
+        cells = line.split(",")
+        cells[k] = repr(0.7 + rng.normal(0, 0.01))
+        rows.append(",".join(cells))
+    (run / "thermo.csv").write_text("\n".join([lines[0]] + rows) + "\n")
+    row = summarize_point(run)
+    assert row["steady"] is False and "not positive" in row["steady_reason"]
+    page = write_report(run, view=False).read_text()
+    assert "not positive" in page  # the verdict and its reason on the page
