@@ -104,8 +104,7 @@ def _lean_run_directory(path, groups=("positions",), friction=False):
     t = ThermoWriter(path / schema.THERMO)  # the samples up to the last frame (step 7510, strain 0.751)
     for k in range(1, 21):
         t.write({"step": 7310 + 10 * k, "time": 0.731 + 1e-3 * k, "strain": 0.731 + 1e-3 * k, "dt": 1e-4,
-                 "viscosity": 9.0 + 0.1 * k,
-                 "viscosity_r": 10.0 + 0.1 * k, "sigma_xz": 9.0, "pressure": 20.0, "temperature": 1.0})
+                 "eta_r": 10.0 + 0.1 * k, "sigma_xz": 9.0, "pressure": 20.0, "temperature": 1.0})
     t.close()
     return path
 
@@ -118,7 +117,8 @@ def test_analyze_report_and_view_of_lean_frames_skip_stress_with_a_note(tmp_path
     err = capsys.readouterr().err
     assert "note: the frames hold no per-particle stress" in err and "Traceback" not in err
     summary = json.loads((run / "analysis" / "summary.json").read_text())
-    assert len(summary["notes"]) == 1 and "high_stress_fraction" not in summary["last"]
+    stress_notes = [n for n in summary["notes"] if "per-particle stress" in n]
+    assert len(stress_notes) == 1 and "high_stress_fraction" not in summary["last"]
     assert cli.main(["report", str(run)]) == 0
     page = (run / "report.html").read_text()
     assert "note: the frames hold no per-particle stress" in page

@@ -21,8 +21,10 @@ among the points, a nonzero value is kept); a frictional point starts as soon as
 A sweep that is interrupted picks up where it stopped: finished points are skipped, unfinished ones resume from
 their checkpoints, and a prepared state left empty or unreadable by a kill is prepared again.
 
-The steady flag of a run is :func:`densesusp.analysis.steady.steady_test` on its viscosity over the window: false
-when the transient reaches into the window or the window's halves disagree (summary column ``steady_reason``).
+The η_r of a run and its steady flag are :func:`densesusp.analysis.steady.steady_viscosity` (the same number as
+``densesusp analyze`` and ``report``): false when the transient reaches into the window, the window's halves
+disagree, the viscosity is not positive or its error exceeds it (summary column ``steady_reason``). ensemble.csv
+averages every measured column over the seeds (:func:`seed_mean`; docs/data_model.md).
 """
 
 from __future__ import annotations
@@ -33,7 +35,6 @@ import logging
 import math
 import multiprocessing
 import os
-import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -156,9 +157,13 @@ def _run_point(point_config_toml: str, point_dir: str, start: str) -> str:
 
 
 def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = None, log=logger.info,
-              progress: bool = True) -> list[dict]:
+              progress: bool = False) -> list[dict]:
     """Run every point of ``config.sweep`` under ``out_dir`` (resumable); returns the summary rows (one per run)
-    and writes summary.csv/json and ensemble.csv/json (per point over the seeds)."""
+    and writes summary.csv/json and ensemble.csv/json (per point over the seeds).
+
+    Silent by default: messages go to ``log`` (the ``densesusp`` logger, which prints nothing unless the caller
+    configures logging); ``progress=True`` shows the points done and the preparation stages on stderr (a bar on a
+    terminal, plain lines elsewhere: :class:`densesusp.progress.Progress`)."""
     from .protocol import prepare
 
     parallel = parallel if parallel is not None else config.sweep.parallel
@@ -185,11 +190,10 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
             prepare(p.config, path.parent, log=log, progress=progress)
     by_name = {p.name: p for p in points}
     children = {p.name: [c for c in points if c.parent == p.name] for p in points if not p.friction}
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    from .progress import Progress
 
-        bar = tqdm(total=len(points), desc="sweep points", unit="point", file=sys.stderr)
+    bar = Progress(len(points), 0, progress, "sweep", "point")
+    n_done = 0
 
     def job(p: SweepPoint):
         point_dir = out / "points" / p.name
@@ -200,8 +204,9 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
         return p.config.to_toml(), str(point_dir), start
 
     def finished(name: str) -> None:
-        if bar is not None:
-            bar.update(1)
+        nonlocal n_done
+        n_done += 1
+        bar.update(n_done)
         log(f"sweep: point {name} done")
 
     # a frictional point starts as soon as its frictionless parent is done (not after all of them)
@@ -224,8 +229,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
                     finished(p.name)
                     for c in children.get(p.name, []):
                         pending[pool.submit(_run_point, *job(c))] = c
-    if bar is not None:
-        bar.close()
+    bar.close()
     rows = [summarize_point(out / "points" / p.name, p) for p in points]
     write_summary(out, rows)
     write_ensemble(out, ensemble(rows))
@@ -233,13 +237,14 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
 
 
 def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: float | None = None) -> dict:
-    """One run: seed, axes, Pe, steady viscosity (mean, std of the samples, block standard error, and the
-    non-Brownian estimate) over the last strain window (min(5, a third of the run)), η_r = 1 + mean, the steady
-    test, and the ordered fraction of the last frame."""
+    """One run: seed, axes, Pe, the steady η_r of :func:`~densesusp.analysis.steady.steady_viscosity` (mean, block
+    standard error, std of the samples, the non-Brownian estimate and the verdict; its window the one rule of
+    :func:`~densesusp.analysis.rheology.steady_window`), the rheometer's columns and the ordered fraction of the
+    last frame."""
     from .analysis.bond_order import LayerBondOrder
     from .analysis.frame import read_frames
-    from .analysis.rheology import block_average, with_nonbrownian_viscosity
-    from .analysis.steady import steady_test
+    from .analysis.rheology import STRAIN_WINDOW, with_nonbrownian_viscosity
+    from .analysis.steady import steady_viscosity
     from .io.thermo import read_thermo
 
     cfg = RunConfig.load(point_dir / "config.toml")
@@ -247,14 +252,10 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
     t = with_nonbrownian_viscosity(read_thermo(point_dir / "thermo.csv"))
     strain = t["strain"]
     start_strain = float(info.get("start_strain", 0.0))
-    sheared = strain - start_strain
-    total = float(sheared[-1]) if len(sheared) else 0.0
-    # the paper's Δγ = 5 in steady state; shorter runs (frictional continuations): their last third
-    window = window if window is not None else min(5.0, total / 3.0)
-    sel = sheared >= total - window
-    eta = t["viscosity"][sel]
-    mean, se = block_average(eta)
-    test = steady_test(t["viscosity"], int(sel.sum()))
+    window = window if window is not None else STRAIN_WINDOW
+    sv = steady_viscosity(t, start_strain, window)
+    stats = sv["stats"]
+    nan = {"mean": float("nan"), "sem": float("nan"), "std": float("nan")}
     ordered = float("nan")
     frames = list(read_frames(point_dir / "trajectory.gsd", -1, None))
     if frames:
@@ -265,60 +266,104 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
         "peclet": cfg.peclet, "friction": cfg.model.friction, "parent": point.parent if point else None,
     }
     row.update(point.axes if point else {})
+    eta = stats.get("eta_r", nan)
     row.update({
-        "timestep": cfg.run.timestep, "strain_reached": total, "target_strain": cfg.shear.strain, "window": window,
-        "eta_r_mean": 1.0 + mean, "eta_r_sem": se,
-        "viscosity_mean": mean, "viscosity_std": float(np.std(eta)) if len(eta) else float("nan"),
-        "viscosity_sem": se, "ordered_fraction": ordered, "steady": test["steady"],
-        "steady_reason": test["reason"], "drift_z": test["drift_z"],
-        "temperature": float(np.mean(t["temperature"][sel])) if len(eta) else float("nan"),
-        "pressure": float(np.mean(t["pressure"][sel])) if len(eta) else float("nan"),
+        "timestep": cfg.run.timestep, "target_strain": cfg.shear.strain,
+        "strain_reached": float(strain[-1] - start_strain) if len(strain) else 0.0, "window": sv["window"],
+        "eta_r_mean": eta["mean"], "eta_r_sem": eta["sem"], "eta_r_std": eta["std"],
+        "ordered_fraction": ordered, "steady": sv["steady"], "steady_reason": sv["steady_reason"],
+        "drift_z": sv["drift_z"], "temperature": stats.get("temperature", nan)["mean"],
+        "pressure": stats.get("pressure", nan)["mean"],
     })
-    if "viscosity_nonbrownian" in t:  # the same mean without the zero-mean Brownian virial: smaller errors
-        row["viscosity_nonbrownian_mean"], row["viscosity_nonbrownian_sem"] = block_average(
-            t["viscosity_nonbrownian"][sel])
+    if "eta_r_nonbrownian" in stats:  # the same mean without the zero-mean Brownian virial: smaller errors
+        row["eta_r_nonbrownian_mean"] = stats["eta_r_nonbrownian"]["mean"]
+        row["eta_r_nonbrownian_sem"] = stats["eta_r_nonbrownian"]["sem"]
     from .analysis.rheometer import rheometer_row  # N1, N2, Π; the stress-controlled rate; G', G''
 
     row.update(rheometer_row(point_dir, window))
     if "max_overlap" in t:
-        row["max_overlap"] = float(np.nanmax(t["max_overlap"][sel]))
-        row["mean_overlap"] = float(np.nanmean(t["mean_overlap"][sel]))
+        from .analysis.rheology import steady_window
+
+        sel = steady_window(strain, start_strain, window)
+        row["max_overlap"] = float(np.nanmax(t["max_overlap"][sel])) if sel.any() else float("nan")
+        row["mean_overlap"] = float(np.nanmean(t["mean_overlap"][sel])) if sel.any() else float("nan")
     return row
 
 
-def _mean_sem(values, single_sem=float("nan")) -> tuple[float, float]:
-    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
-    if len(v) == 0:
-        return float("nan"), float("nan")
-    if len(v) == 1:
-        return float(v[0]), float(single_sem)
-    return float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v)))
+#: summary columns that are the point's parameters (the same for every seed; copied into ensemble.csv)
+PARAMETERS = ("volume_fraction", "rate", "peclet", "friction", "timestep", "target_strain")
+#: summary columns that name a run, not a measurement
+NAMES = ("point", "group", "seed", "parent", "steady", "steady_reason")
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def seed_mean(values, errors=None) -> tuple[float, float]:
+    """Mean over the seeds and its standard error (docs/data_model.md, "ensemble.csv"):
+
+        x̄ = Σ x_i / n,    SE² = s²/n + Σ σ_i² / n²
+
+    s the sample standard deviation of the seeds' x_i (ddof = 1; its term is 0 for one seed), σ_i each run's own
+    (block) standard error (a NaN or missing σ_i counts 0; no σ at all and one seed: NaN). Seeds whose value is not
+    finite are left out."""
+    errors = list(errors) if errors is not None else [math.nan] * len(values)
+    pairs = [(float(x), float(e) if _finite(e) else math.nan) for x, e in zip(values, errors) if _finite(x)]
+    n = len(pairs)
+    if n == 0:
+        return math.nan, math.nan
+    x = np.array([p[0] for p in pairs])
+    sig = np.array([p[1] for p in pairs])
+    spread = float(x.var(ddof=1)) / n if n > 1 else 0.0
+    own = float(np.nansum(sig**2)) / n**2 if np.isfinite(sig).any() else math.nan
+    if n == 1 and not math.isfinite(own):
+        return float(x[0]), math.nan
+    return float(x.mean()), math.sqrt(spread + (own if math.isfinite(own) else 0.0))
+
+
+def _strip_seed(name, seed) -> str | None:
+    tag = f"_seed{seed}"
+    return None if name is None else name[: -len(tag)] if name.endswith(tag) else name
 
 
 def ensemble(rows: list[dict]) -> list[dict]:
-    """Per point (rows sharing ``group``): mean and standard error over the seeds of η_r and the ordered fraction
-    (one seed: η_r's error is that run's block standard error, the ordered fraction's is NaN)."""
+    """Per point (rows sharing ``group``): every measured column of summary.csv as ``<name>_mean`` and
+    ``<name>_sem`` over the seeds (:func:`seed_mean`: a column ``X_mean`` with its run error ``X_sem`` keeps both
+    in the error; a column without a run error, e.g. ``ordered_fraction``, has only the seeds' spread); the point's
+    parameters; ``n_seeds``, ``seeds``; ``steady`` only when every seed's run is steady (``steady_reason`` names
+    the seeds that are not)."""
     groups: dict[str, list[dict]] = {}
     for r in rows:
         groups.setdefault(r["group"], []).append(r)
     out = []
-    fixed = ("point", "group", "seed", "parent", "timestep", "strain_reached", "target_strain", "window", "eta_r_mean",
-             "eta_r_sem", "viscosity_mean", "viscosity_std", "viscosity_sem", "ordered_fraction", "steady",
-             "steady_reason", "drift_z", "temperature", "pressure", "viscosity_nonbrownian_mean",
-             "viscosity_nonbrownian_sem", "max_overlap", "mean_overlap")
     for name, rs in groups.items():
         first = rs[0]
+        keys = list(first)
+        for r in rs[1:]:
+            keys += [k for k in r if k not in keys]
         e = {"point": name}
-        e.update({k: v for k, v in first.items() if k not in fixed})
+        e.update({k: first.get(k) for k in keys if k in PARAMETERS or "." in k})  # parameters and axis keys
+        e["parent"] = _strip_seed(first.get("parent"), first.get("seed"))
         e["series"] = ("friction" if first["friction"] else "frictionless") + "".join(
             f", {k.split('.', 1)[1]} = {_fmt(first[k])}" for k in first if "." in k)
         if len({r["volume_fraction"] for r in rows}) > 1:
             e["series"] += f", φ = {first['volume_fraction']:g}"
         e["n_seeds"] = len(rs)
         e["seeds"] = " ".join(str(r["seed"]) for r in rs)
-        e["eta_r_mean"], e["eta_r_sem"] = _mean_sem([r["eta_r_mean"] for r in rs], first["eta_r_sem"])
-        e["ordered_fraction_mean"], e["ordered_fraction_sem"] = _mean_sem([r["ordered_fraction"] for r in rs])
         e["steady"] = all(bool(r["steady"]) for r in rs)
+        e["steady_reason"] = "; ".join(f"seed {r['seed']}: {r.get('steady_reason', '')}" for r in rs
+                                       if not r["steady"])
+        for k in keys:
+            if k in PARAMETERS or k in NAMES or "." in k or k.endswith("_sem"):
+                continue
+            values = [r.get(k) for r in rs]
+            if any(isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+                   for v in values if v is not None):
+                continue  # text or a flag, not a measurement
+            base = k[: -len("_mean")] if k.endswith("_mean") else k
+            errors = [r.get(f"{base}_sem") for r in rs] if k.endswith("_mean") else None
+            e[f"{base}_mean"], e[f"{base}_sem"] = seed_mean(values, errors)
         out.append(e)
     return out
 

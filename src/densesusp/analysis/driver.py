@@ -10,7 +10,9 @@ analysis class to frames ``start:stop:stride`` with a progress bar, and writes i
   ``STRUCTURE_FACTOR_MAX_N`` particles: the cost grows as N²), the hexagonal and square domains (:mod:`.domains`:
   fraction, count, largest and its share of a layer, span, elongation, angle to the flow), mean_local_phi and the
   modes of the local φ distribution, high_stress_fraction, the stress quantile threshold and the local φ modes of the
-  particles above it, contact-network numbers), and the rheology of ``thermo.csv`` when present;
+  particles above it, contact-network numbers), and the rheology of ``thermo.csv`` when present
+  (:func:`~densesusp.analysis.steady.steady_viscosity`: ``eta_r`` mean ± sem, the window, the steady verdict, and
+  the statistics of every thermo column over the window);
 - ``particles.npz``: per particle of the last analysed frame (psi6, psi4, psi6_coarse, psi4_coarse, q4, q6,
   w4hat, w6hat, local_phi, hex_domain and square_domain labels (−1: none), sigma_xz and its parts when present, cluster label with contacts, positions);
 - ``rho_z.csv``, ``psi6_z.csv``, ``gr_xy.csv``, ``gr3d.csv``: profiles of the last frame, with the mean over
@@ -33,9 +35,12 @@ from .density import DensityProfile
 from .frame import missing_notes, resolve_trajectory, run_has_friction
 from .domains import KINDS as DOMAIN_KINDS
 from .domains import LayerDomains
-from .local_density import LocalVolumeFraction, histogram_modes
+from .local_density import RADIUS as LOCAL_PHI_RADIUS
+from .local_density import LocalVolumeFraction, histogram_modes, local_phi_radius
 from .pair_correlation import RDF3D, InLayerRDF
-from .rheology import Rheology, thermo_note
+from .rheology import thermo_note
+from .steady import steady_viscosity
+from .summary_schema import describe, writer_version
 from .steinhardt import SteinhardtOrder
 from .structure_factor import StructureFactor
 from .stress import StressLocalisation, TimeAveragedStress
@@ -67,21 +72,34 @@ def _clean(x):
 STRUCTURE_FACTOR_MAX_N = 40000  # S(k) over the first-peak shell: 0.2 s at N = 2048, 3.4 s at 16,000, 83 s at 108,000
 
 
-def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5.0, local_radius=5.0,
+def frame_ranges(frame, gr_r_max: float = 5.0, local_radius: float = LOCAL_PHI_RADIUS) -> tuple[dict, list[str]]:
+    """The ranges a frame's box allows — the local-φ radius, g(r_xy)'s and the 3D g(r)'s r_max — and a note for
+    each one clamped below what was asked (summary.json: ``parameters`` and ``notes``)."""
+    box = frame.box
+    used = {"local_phi_radius": local_phi_radius(box, local_radius),
+            "gr_xy_r_max": min(gr_r_max, 0.999 * 0.5 * min(box.lx, box.ly)),
+            "gr3d_r_max": min(gr_r_max, 0.9 * 0.5 * min(box.lx, box.ly, box.lz))}
+    asked = {"local_phi_radius": local_radius, "gr_xy_r_max": gr_r_max, "gr3d_r_max": gr_r_max}
+    why = {"local_phi_radius": "0.49 x the smallest box length", "gr_xy_r_max": "half the smallest in-plane length",
+           "gr3d_r_max": "0.45 x the smallest box length"}
+    notes = [f"{k} clamped from {asked[k]:g} d to {used[k]:.4g} d ({why[k]}, box {box.lx:.4g} x {box.ly:.4g} x "
+             f"{box.lz:.4g} d)" for k in used if used[k] < asked[k]]
+    return used, notes
+
+
+def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5.0, local_radius=LOCAL_PHI_RADIUS,
                   stress_threshold=15000.0, stress_quantile=0.99, contacts=True, steinhardt=True, rdf3d=True,
                   gr_xy=True, domains=True):
     """All observables of one frame: returns (scalars dict, objects dict)."""
-    box = frame.box
-    half = 0.5 * min(box.lx, box.ly, box.lz)
+    ranges, _ = frame_ranges(frame, gr_r_max, local_radius)
     objs = {}
     objs["density"] = DensityProfile().compute(frame)
     objs["order"] = LayerBondOrder(layer_tolerance=layer_tolerance, mode=psi_mode).compute(frame)
-    objs["local_phi"] = LocalVolumeFraction(min(local_radius, 0.999 * half)).compute(frame)
+    objs["local_phi"] = LocalVolumeFraction(ranges["local_phi_radius"]).compute(frame)
     if gr_xy:
-        objs["gr_xy"] = InLayerRDF(r_max=min(gr_r_max, 0.999 * 0.5 * min(box.lx, box.ly)),
-                                   layer_tolerance=layer_tolerance).compute(frame)
+        objs["gr_xy"] = InLayerRDF(r_max=ranges["gr_xy_r_max"], layer_tolerance=layer_tolerance).compute(frame)
     if rdf3d:
-        objs["gr3d"] = RDF3D(r_max=min(gr_r_max, 0.9 * half)).compute(frame)
+        objs["gr3d"] = RDF3D(r_max=ranges["gr3d_r_max"]).compute(frame)
     if steinhardt:
         objs["steinhardt"] = SteinhardtOrder().compute(frame)
     if frame.n <= STRUCTURE_FACTOR_MAX_N:
@@ -100,7 +118,7 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         "layered": d.layered, "layer_spacing": d.layer_spacing, "n_layers": d.n_layers, "layer_contrast": d.contrast,
         "layer_noise_contrast": d.noise_contrast,
         "mean_local_phi": float(lp.local_phi.mean()), "std_local_phi": float(lp.local_phi.std()),
-        "local_phi_radius": lp.radius,  # 5 d unless the box is smaller than 10 d
+        "local_phi_radius": lp.radius,  # 5 d unless the box is smaller (frame_ranges)
     }
     if domains:
         objs["domains"] = LayerDomains(layer_tolerance=layer_tolerance).compute(
@@ -168,12 +186,13 @@ class RunAnalysis(TrajectoryAnalysis):
         self.last = (frame, objs)
 
 
-def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride: int = 1, progress: bool = True,
+def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride: int = 1, progress: bool = False,
             layer_tolerance: float = 0.45, psi_mode: str = "nearest", stress_threshold: float = 15000.0,
             stress_quantile: float = 0.99, strain_window: float = 5.0) -> dict:
     """Analyse frames ``start:stop:stride`` of a run; writes into ``out_dir`` (default RUN/analysis).
 
-    Returns the summary dict (also written as summary.json).
+    Returns the summary dict (also written as summary.json). ``progress``: frames done on stderr (a bar on a
+    terminal, plain lines elsewhere: :class:`densesusp.progress.Progress`); silent by default.
     """
     traj = resolve_trajectory(path)
     out = Path(out_dir) if out_dir is not None else traj.parent / "analysis"
@@ -186,11 +205,10 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
     def tick(frame):
         nonlocal bar
         if bar is None:
-            from tqdm import tqdm
+            from ..progress import Progress
 
-            bar = tqdm(total=len(ra.frames), desc="analyze", unit="frame")
-        bar.update(1)
-        bar.set_postfix(strain=f"{frame.strain:.3g}", ordered=f"{ra.per_frame[-1]['ordered_fraction']:.2f}")
+            bar = Progress(len(ra.frames), 0, True, "analyze", "frame")
+        bar.update(len(ra.per_frame))
 
     try:
         ra.run(traj, start, stop, stride, progress=tick if progress else None)
@@ -235,15 +253,27 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
     g3 = objs["gr3d"]
     _write_csv(out / "gr3d.csv", ["r", "g", "g_mean"], [g3.r, g3.gr, sums["gr3d"] / nf])
     # ------------------------------------------------------------ summary
+    ranges, notes = frame_ranges(frame)
+    if g3.r.size and g3.r[-1] + 0.5 * (g3.r[1] - g3.r[0]) < ranges["gr3d_r_max"] - 1e-9:  # RDF3D's own limit
+        reached = float(g3.r[-1] + 0.5 * (g3.r[1] - g3.r[0]))
+        notes.append(f"gr3d_r_max: the 3D g(r) reaches {reached:.4g} d, not {ranges['gr3d_r_max']:.4g} d (half the "
+                     "sheared box's smallest width)")
+        ranges["gr3d_r_max"] = reached
+    if frame.n > STRUCTURE_FACTOR_MAX_N:
+        notes.append(f"structure factor not computed: N = {frame.n} > {STRUCTURE_FACTOR_MAX_N} (its cost grows as "
+                     "N^2)")
     summary = {
+        "schema": describe(), "densesusp_version": writer_version(),
         "trajectory": str(traj), "frames": indices, "n_frames_total": n_total,
-        "parameters": {"layer_tolerance": layer_tolerance, "psi_mode": psi_mode, "ordered_threshold": 0.6,
-                       "slice_width": 2.0, "local_phi_radius": 5.0, "stress_threshold": stress_threshold,
-                       "stress_quantile": stress_quantile, "steinhardt_neighbors": 12, "gr_bin": 0.05},
+        "parameters": {"frames": [start, stop, stride], "layer_tolerance": layer_tolerance, "psi_mode": psi_mode,
+                       "ordered_threshold": 0.6, "slice_width": 2.0, "local_phi_radius_requested": LOCAL_PHI_RADIUS,
+                       "gr_r_max_requested": 5.0, **ranges, "gr_bin": 0.05,
+                       "structure_factor": frame.n <= STRUCTURE_FACTOR_MAX_N, "stress_threshold": stress_threshold,
+                       "stress_quantile": stress_quantile, "steinhardt_neighbors": 12},
         "per_frame": per_frame,
         "last": per_frame[-1],
         "layer_peaks_last": objs["density"].peaks.tolist(),
-        "notes": missing_notes(frame, run_has_friction(traj.parent)),
+        "notes": missing_notes(frame, run_has_friction(traj.parent)) + notes,
     }
     if frame.stress is not None and tavg.n_frames > 1:
         ta = StressLocalisation(stress_threshold, stress_quantile).compute(sigma_xz=tavg.sigma_xz,
@@ -256,15 +286,22 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
         if note:
             summary["notes"].append(note)
             summary["thermo_incomplete"] = note
-        try:
-            rh = Rheology(window=strain_window).compute(thermo)
-            summary["rheology"] = {"steady_state_strain": rh.steady_state_strain, "strain_window": rh.strain_window,
-                                   "stats": rh.stats}
+        summary["parameters"]["strain_window_requested"] = strain_window
+        try:  # the one η_r of the run: the same window, mean, error and verdict as report and sweep
+            summary["rheology"] = steady_viscosity(thermo, window=strain_window)
+            used = summary["rheology"]["window"]
+            summary["parameters"]["strain_window"] = used
+            if used < strain_window:
+                summary["notes"].append(f"strain_window shortened from {strain_window:g} to {used:.4g}: a third of "
+                                        "the strain the run travelled (the steady window rule, docs/data_model.md)")
         except (ValueError, StopIteration) as exc:  # a thermo table without the needed columns
             summary["rheology"] = {"error": str(exc)}
+            summary["notes"].append(f"rheology not computed: {exc}")
         from .rheometer import rheometer_summary  # normal stresses, oscillatory moduli, stress control
 
         summary["rheometer"] = rheometer_summary(traj.parent, strain_window)
+    else:
+        summary["notes"].append(f"rheology not computed: no thermo.csv beside {traj.name}")
     with open(out / "summary.json", "w") as fh:
         json.dump(_clean(summary), fh, indent=1)
     return summary
