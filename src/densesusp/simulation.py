@@ -13,9 +13,12 @@ on a directory that holds a checkpoint
 - *refuses* any other change (and a different ``--from``), naming the keys and both values.
 
 A new run ``--from`` a state adopts the state's particle number and volume fraction (saying so, and writing them
-to config.toml) or refuses a state the config cannot run. SIGTERM (and Ctrl-C) stop the native engine at the next
-step with a checkpoint (:class:`~densesusp.errors.RunInterrupted`); the resumed run then continues from that step
-(its neighbour list is rebuilt there, so it agrees with an uninterrupted run to round-off, not bit for bit).
+to config.toml) or refuses a state the config cannot run. SIGTERM (and Ctrl-C) stop the native engine at its next
+scheduled checkpoint (``run.checkpoint_every``; :class:`~densesusp.errors.RunInterrupted`), a state the
+uninterrupted run passes through with its neighbour list rebuilt as there, so the resumed run's outputs are
+byte-identical too; a second signal stops at once, leaving the last checkpoint to resume from (as kill -9 does).
+Resuming keeps the thermo rows and frames up to the checkpoint; trajectory.gsd is rewritten up to it as the
+uninterrupted writer laid it out (:func:`densesusp.io.gsd.rewind`).
 """
 
 from __future__ import annotations
@@ -62,7 +65,8 @@ class RunObserver:
     end_strain: float | None = None
     start_strain: float = 0.0
     start_step: int = 0
-    stop_requested: bool = False  # set by a signal: the native engine checkpoints and stops at the next step
+    stop_requested: bool = False  # set by a signal: the native engine stops at its next scheduled checkpoint
+    log: object = None  # where the stop is announced (a print-like callable)
 
     def __post_init__(self):
         run = self.config.run
@@ -72,6 +76,18 @@ class RunObserver:
         self.thermo = ThermoWriter(self.out / THERMO, self.resume_step)
         self.trajectory = TrajectoryWriter(self.out / TRAJECTORY, self.resume_step, run.frame_groups)
         self.bar = None
+        self._announced, self._signame = False, "a stop request"
+
+    def request_stop(self, signame: str) -> None:
+        """Ask the engine to stop at its next checkpoint (from a signal handler: announced by the next call)."""
+        self.stop_requested, self._signame = True, signame
+
+    def _announce_stop(self) -> None:
+        if self.stop_requested and not self._announced and self.log is not None:
+            self._announced = True
+            self.log(f"{self._signame}: the run stops at its next checkpoint (every "
+                     f"{self.checkpoint_every} steps); {self._signame} again stops at once (a rerun then resumes "
+                     "from the last checkpoint)")
 
     def begin(self, state: State) -> None:
         if self.end_step is None:
@@ -81,6 +97,7 @@ class RunObserver:
             self.bar = Progress(self.end_step - self.start_step, state.step - self.start_step, self.progress)
 
     def on_sample(self, state: State, row: dict) -> None:
+        self._announce_stop()
         row = dict(row)
         row.setdefault("dt", self.config.run.timestep)
         row.setdefault("rate", state.shear_rate)  # the rate of the step (controlled or oscillating: it varies)
@@ -93,6 +110,7 @@ class RunObserver:
                             else state.strain - self.start_strain, row)
 
     def on_frame(self, state: State, particle: dict | None = None, contacts: dict | None = None) -> None:
+        self._announce_stop()
         try:
             self.trajectory.write(state, state.shear_rate, particle, contacts)
         except OSError as exc:
@@ -176,7 +194,8 @@ def _run_locked(config, rundir: RunDirectory, from_state, progress: bool, log, a
                               "engine": config.run.engine, "start_strain": start_strain,
                               "from": start_label(from_state)})
     engine = make_engine(config)
-    observer = RunObserver(out, config, end_step, resume_step, progress, forces, end_strain, start_strain, start_step)
+    observer = RunObserver(out, config, end_step, resume_step, progress, forces, end_strain, start_strain, start_step,
+                           log=log)
     observer.begin(state)
     with _stop_on_signals(observer, stoppable=config.run.engine == "native") as caught:
         try:
@@ -309,8 +328,9 @@ def adopt_start(config: RunConfig, state: State, label: str, log, strict: bool =
 
 
 class _stop_on_signals:
-    """While a run steps: SIGTERM (and Ctrl-C) ask the native engine to checkpoint and stop at the next step; a
-    second signal, or any signal with an engine that cannot stop so, interrupts at once (KeyboardInterrupt)."""
+    """While a run steps: SIGTERM (and Ctrl-C) ask the native engine to stop at its next scheduled checkpoint; a
+    second signal, or any signal with an engine that cannot stop so, interrupts at once (KeyboardInterrupt: the
+    last checkpoint stays, as after kill -9)."""
 
     SIGNALS = (signal.SIGTERM, signal.SIGINT)
 
@@ -323,7 +343,7 @@ class _stop_on_signals:
         if not self.stoppable or self.caught:
             raise KeyboardInterrupt
         self.caught.append(signum)
-        self.observer.stop_requested = True
+        self.observer.request_stop(signal.Signals(signum).name)
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():

@@ -220,7 +220,7 @@ def frame_from_gsd(gsd_frame, *, validate: bool = True) -> Frame:
             parts[key[len(schema.STRESS_XZ_PREFIX):]] = np.asarray(val, dtype=np.float64)
     contacts = normal = tangential = sliding = None
     nb = int(getattr(gsd_frame.bonds, "N", 0) or 0)
-    if nb > 0:
+    if nb > 0 or schema.BOND_PREFIX + "normal_force" in log:  # a frame of a frictional run: its contacts, or none
         contacts = np.asarray(gsd_frame.bonds.group, dtype=np.int64).reshape(nb, 2)
         normal = log.get(schema.BOND_PREFIX + "normal_force")
         tangential = log.get(schema.BOND_PREFIX + "tangential_force")

@@ -7,13 +7,27 @@ layer, the report): a missing, empty, truncated or foreign file, or one without 
 Box ``[Lx, Ly, Lz, 0, xz, 0]`` with xz the tilt factor (x-shift/Lz); positions centred, inside the tilted cell.
 The accumulated strain, full-precision internal positions, velocities, angular velocities and the per-particle
 stress go into ``log/`` chunks (docs/data_model.md), so the last frame restarts a run exactly (``--from``).
+
+Frame layout (docs/data_model.md). A reader of the HOOMD schema takes a chunk a frame lacks from frame 0, so the
+writer puts every chunk that can change into every frame — the step, box, N, positions, velocities, the logs and,
+in a frictional run, all bond chunks, zero-length ones when the frame has no contact — and the constant ones
+(types, typeid, diameter, mass, moment of inertia, dimensions) in frame 0 only: no frame inherits anything that
+is not the same in every frame. Each frame's chunks are written in sorted name order and flushed at once, so the
+file's bytes are a function of its frames: :class:`TrajectoryWriter` resuming at a checkpoint rewrites the frames
+up to it the same way, and the resumed file is byte-identical to an uninterrupted run's (gsd's index and name
+blocks grow with the write history, which the rewrite replays).
+
+Files of earlier versions left the bond chunks out of a frame without contacts; the reader reads such a frame as
+having none (with one note per file) where gsd would raise KeyError or hand it frame 0's contacts.
 """
 
 from __future__ import annotations
 
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
+import gsd.fl
 import gsd.hoomd
 import numpy as np
 
@@ -23,6 +37,37 @@ from ..errors import InputError
 from ..state import State
 
 PREFIX = schema.PREFIX
+APPLICATION = "densesusp"  # the header of the files it writes
+SCHEMA, SCHEMA_VERSION = "hoomd", [2, 0]  # what gsd.hoomd.open writes
+BOND_LOGS = ("normal_force", "tangential_force", "sliding", "overlap", "spring")
+BOND_WIDTH = {"tangential_force": 3, "spring": 3}  # the others: one value per contact
+
+
+class _ContactsOfItsOwn:
+    """A ``gsd.fl`` file as ``gsd.hoomd`` reads it, except that a frame without its own ``log/bonds/densesusp/*``
+    chunks reads them as zero-length (no contacts), not as frame 0's (files of earlier writers)."""
+
+    def __init__(self, file, path):
+        self._file, self._path = file, path
+        self._bond_logs = set(file.find_matching_chunk_names("log/" + schema.BOND_PREFIX))
+        self._noted = False
+
+    def __getattr__(self, name):
+        return getattr(self._file, name)
+
+    def chunk_exists(self, frame, name):
+        return name in self._bond_logs or self._file.chunk_exists(frame=frame, name=name)
+
+    def read_chunk(self, frame, name):
+        if name in self._bond_logs and not self._file.chunk_exists(frame=frame, name=name):
+            if not self._noted:
+                self._noted = True
+                warnings.warn(f"note: {str(self._path)!r} was written by an earlier densesusp, which left the "
+                              "contact chunks out of frames without contacts: those frames read as having none",
+                              stacklevel=2)
+            width = BOND_WIDTH.get(name.rsplit("/", 1)[-1], 1)
+            return np.zeros((0, width) if width > 1 else 0)
+        return self._file.read_chunk(frame=frame, name=name)
 
 
 @contextmanager
@@ -34,12 +79,18 @@ def open_gsd(path: str | Path, what: str = "trajectory", require_frames: bool = 
     if path.is_dir():
         raise InputError(f"{what} {str(path)!r} is a directory, not a .gsd file")
     try:
-        traj = gsd.hoomd.open(str(path), "r")
+        file = gsd.fl.open(str(path), "r")
     except RuntimeError as exc:  # gsd: "Not a GSD file" (empty, text) or "Corrupt GSD file" (truncated)
         raise InputError(f"{what} {str(path)!r} is not a readable GSD file ({exc}); give a trajectory written "
                          "by densesusp or HOOMD") from exc
     except OSError as exc:
         raise InputError(f"{what} {str(path)!r} cannot be read: {exc.strerror or exc}") from exc
+    try:
+        traj = gsd.hoomd.HOOMDTrajectory(_ContactsOfItsOwn(file, path))
+    except RuntimeError as exc:  # another schema
+        file.close()
+        raise InputError(f"{what} {str(path)!r} is not a readable GSD file ({exc}); give a trajectory written "
+                         "by densesusp or HOOMD") from exc
     try:
         if require_frames and len(traj) == 0:
             raise InputError(f"{what} {str(path)!r} has no frames (an interrupted write?); give a trajectory with "
@@ -59,79 +110,129 @@ def read_gsd_frame(traj, index: int, path: str | Path = "", what: str = "traject
         raise InputError(f"{what} {str(path)!r}: frame {index} cannot be read ({exc}): the file is damaged") from exc
 
 
-def make_frame(state: State, rate: float, particle: dict | None = None, contacts: dict | None = None,
-               groups: tuple[str, ...] = schema.FRAME_GROUPS):
-    """One HOOMD frame of ``state`` holding the groups of :data:`densesusp.schema.FRAME_GROUPS` in ``groups``
-    (``run.frame_contents``; the positions group always): per-particle ``particle`` arrays (stress) and the
-    ``contacts`` table are written only when their group is chosen."""
-    frame = gsd.hoomd.Frame()
-    frame.configuration.step = int(state.step)
-    frame.configuration.box = state.box.gsd_box()
-    frame.particles.N = state.n
-    frame.particles.types = ["A"]
-    frame.particles.typeid = np.zeros(state.n, dtype=np.uint32)
-    frame.particles.position = state.box.to_gsd_positions(state.positions).astype(np.float32)
-    frame.particles.diameter = np.ones(state.n, dtype=np.float32)
+def frame_chunks(state: State, rate: float, particle: dict | None = None, contacts: dict | None = None,
+                 groups: tuple[str, ...] = schema.FRAME_GROUPS, first: bool = True) -> dict[str, np.ndarray]:
+    """The chunks (name -> array, HOOMD schema) of one frame of ``state`` holding the groups of
+    :data:`densesusp.schema.FRAME_GROUPS` in ``groups`` (``run.frame_contents``; the positions group always):
+    per-particle ``particle`` arrays (stress) and the ``contacts`` table (friction) only when their group is
+    chosen. The constant chunks are in the ``first`` frame only (module docstring)."""
+    n = state.n
+    c = {
+        "configuration/step": np.array([state.step], dtype=np.uint64),
+        "configuration/box": np.asarray(state.box.gsd_box(), dtype=np.float32),
+        "particles/N": np.array([n], dtype=np.uint32),
+        "particles/position": state.box.to_gsd_positions(state.positions).astype(np.float32),
+    }
     log = {
         schema.STRAIN: np.array([state.box.strain]),
         schema.TIME: np.array([state.time]),
         schema.SHEAR_RATE: np.array([state.shear_rate if rate is None else rate]),
         schema.SEED: np.array([state.seed], dtype=np.int64),
-        schema.POSITION: state.positions,
+        schema.POSITION: np.ascontiguousarray(state.positions, dtype=np.float64),
     }
+    if first:
+        c["configuration/dimensions"] = np.array([3], dtype=np.uint8)
+        c["particles/types"] = _types(["A"])
+        c["particles/typeid"] = np.zeros(n, dtype=np.uint32)
+        c["particles/diameter"] = np.ones(n, dtype=np.float32)
     if "velocities" in groups:
-        frame.particles.velocity = state.velocities.astype(np.float32)
-        frame.particles.mass = np.ones(state.n, dtype=np.float32)
-        frame.particles.moment_inertia = np.full((state.n, 3), 0.1, dtype=np.float32)
-        log[schema.VELOCITY] = state.velocities
-        log[schema.OMEGA] = state.omegas
+        c["particles/velocity"] = state.velocities.astype(np.float32)
+        if first:
+            c["particles/mass"] = np.ones(n, dtype=np.float32)
+            c["particles/moment_inertia"] = np.full((n, 3), 0.1, dtype=np.float32)
+        log[schema.VELOCITY] = np.ascontiguousarray(state.velocities, dtype=np.float64)
+        log[schema.OMEGA] = np.ascontiguousarray(state.omegas, dtype=np.float64)
     if particle and "stress" in groups:
         for key, value in particle.items():
             value = np.ascontiguousarray(value, dtype=np.float64)
             if key == "stress":
-                value = value.reshape(state.n, 9)
+                value = value.reshape(n, 9)
             log[schema.PARTICLE_PREFIX + key] = value
-    if contacts is not None and len(contacts["pairs"]) and "contacts" in groups:
-        frame.bonds.N = len(contacts["pairs"])
-        frame.bonds.types = ["contact"]
-        frame.bonds.typeid = np.zeros(frame.bonds.N, dtype=np.uint32)
-        frame.bonds.group = np.asarray(contacts["pairs"], dtype=np.uint32)
-        for key in ("normal_force", "tangential_force", "sliding", "overlap", "spring"):
+    if contacts is not None and "contacts" in groups:  # every frame of a frictional run, with or without contacts
+        pairs = np.asarray(contacts["pairs"], dtype=np.uint32).reshape(-1, 2)
+        nb = len(pairs)
+        c["bonds/N"] = np.array([nb], dtype=np.uint32)
+        c["bonds/types"] = _types(["contact"])
+        c["bonds/typeid"] = np.zeros(nb, dtype=np.uint32)
+        c["bonds/group"] = pairs
+        for key in BOND_LOGS:
             if key in contacts:
-                log[schema.BOND_PREFIX + key] = np.asarray(contacts[key], dtype=np.float64)
-    frame.log = log
-    return frame
+                width = BOND_WIDTH.get(key, 1)
+                value = np.asarray(contacts[key], dtype=np.float64)
+                log[schema.BOND_PREFIX + key] = value.reshape((nb, width) if width > 1 else nb)
+    c.update({"log/" + k: v for k, v in log.items()})
+    return c
+
+
+def _types(names: list[str]) -> np.ndarray:
+    """Type names as gsd stores them: one NUL-terminated row of int8 per name."""
+    width = max(len(s) for s in names) + 1
+    return np.array(names, dtype=np.dtype((bytes, width))).view(np.int8).reshape(len(names), width)
+
+
+def _write_frame(file, chunks: dict[str, np.ndarray]) -> None:
+    """One frame: its chunks in sorted name order, then flushed (the layout depends on nothing else)."""
+    for name in sorted(chunks):
+        file.write_chunk(name, chunks[name])
+    file.end_frame()
+    file.flush()
 
 
 class TrajectoryWriter:
     """Appends frames holding ``groups`` (``run.frame_contents``); on resume keeps only the frames at or before the
-    checkpoint step."""
+    checkpoint step, rewritten as the uninterrupted writer laid them out (:func:`rewind`)."""
 
     def __init__(self, path: str | Path, resume_step: int | None = None,
                  groups: tuple[str, ...] = schema.FRAME_GROUPS):
         self.path = Path(path)
         self.groups = tuple(groups)
         if resume_step is not None and self.path.exists():
-            _truncate_after(self.path, resume_step)
-            self._file = gsd.hoomd.open(self.path, "a")
+            rewind(self.path, resume_step)
+            self._file = gsd.fl.open(str(self.path), "a")
         else:
-            self._file = gsd.hoomd.open(self.path, "w")
+            self._file = gsd.fl.open(str(self.path), "w", application=APPLICATION, schema=SCHEMA,
+                                     schema_version=SCHEMA_VERSION)
+        self._frames = self._file.nframes
 
     def write(self, state: State, rate: float, particle: dict | None = None, contacts: dict | None = None):
-        self._file.append(make_frame(state, rate, particle, contacts, self.groups))
-        self._file.flush()
+        _write_frame(self._file, frame_chunks(state, rate, particle, contacts, self.groups, self._frames == 0))
+        self._frames += 1
 
     def close(self) -> None:
         self._file.close()
 
 
-def _truncate_after(path: Path, step: int) -> None:
+def rewind(path: str | Path, step: int) -> int:
+    """Keep the frames of ``path`` at or before ``step``: the file is rewritten frame by frame as
+    :class:`TrajectoryWriter` wrote them (each frame's own chunks in sorted order, flushed), so it holds the
+    bytes the writer had left after the last kept frame; whatever was written after it (a frame past the
+    checkpoint, a half-written one of a killed run) is gone. Returns the number of frames kept."""
+    path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with gsd.hoomd.open(path, "r") as src, gsd.hoomd.open(tmp, "w") as dst:
-        for frame in src:
-            if frame.configuration.step <= step:
-                dst.append(frame)
+    try:
+        src = gsd.fl.open(str(path), "r")
+    except RuntimeError as exc:
+        raise InputError(f"trajectory {str(path)!r} cannot be resumed: it is not a readable GSD file ({exc}); "
+                         "move it away to resume without the frames it held") from exc
+    with src, gsd.fl.open(str(tmp), "w", application=src.application, schema=src.schema,
+                          schema_version=list(src.schema_version)) as dst:
+        names = src.find_matching_chunk_names("")
+        first_step = _frame_step(src, 0, None) if src.nframes else None
+        kept = 0
+        for i in range(src.nframes):
+            if _frame_step(src, i, first_step) > step:
+                break
+            _write_frame(dst, {name: src.read_chunk(frame=i, name=name) for name in names
+                               if src.chunk_exists(frame=i, name=name)})
+            kept += 1
     tmp.replace(path)
+    return kept
+
+
+def _frame_step(file, i: int, first_step) -> int:
+    if file.chunk_exists(frame=i, name="configuration/step"):
+        return int(file.read_chunk(frame=i, name="configuration/step")[0])
+    return 0 if first_step is None else first_step  # the HOOMD default, or frame 0's
 
 
 def state_from_frame(frame) -> State:
