@@ -1,7 +1,9 @@
-"""The run directory under stress: one run at a time, kill -9 and resume byte for byte, SIGTERM, rerun rules.
+"""The run directory under stress: one run at a time, kill -9, SIGTERM and extension byte for byte, rerun rules.
 
 Tiny runs (N = 108 from an fcc state, a few thousand steps of ~1 ms) in subprocesses started with
-``python -m densesusp.cli``, compared with an uninterrupted reference run of the same command.
+``python -m densesusp.cli``, compared with an uninterrupted reference run of the same command: thermo.csv,
+checkpoint.npz and trajectory.gsd byte for byte, at a random moment and, with a hook in the subprocess, at chosen
+steps with 1, 11 and 30 frames.
 """
 
 from __future__ import annotations
@@ -136,17 +138,11 @@ def test_sigterm_writes_a_checkpoint_and_the_rerun_finishes(inputs, reference):
     assert "SIGTERM" in last and "run the same command again to resume" in last and "Traceback" not in err
     stopped = _checkpoint_step(out)
     rows = read_thermo(out / schema.THERMO)["step"]
-    assert stopped % 200 != 0 or stopped == rows[-1]  # the checkpoint is of the step it stopped at
-    assert rows[-1] <= stopped < 3000
+    assert stopped % 200 == 0 and stopped == rows[-1]  # it ran on to the next scheduled checkpoint
+    assert 200 < stopped < 3000
     assert cli.main(_argv(inputs, out)) == 0
-    done, ref = read_thermo(out / schema.THERMO), read_thermo(reference / schema.THERMO)
-    assert np.array_equal(done["step"], ref["step"])  # every sample once, none lost
-    a, b = State.load(out / schema.CHECKPOINT), State.load(reference / schema.CHECKPOINT)
-    assert a.step == b.step == 3000
-    # the resumed run rebuilt its neighbour list at the stop: the same trajectory to round-off
-    assert np.allclose(a.positions, b.positions, atol=1e-8, rtol=0)
-    with open_gsd(out / schema.TRAJECTORY) as t, open_gsd(reference / schema.TRAJECTORY) as r:
-        assert [f.configuration.step for f in t] == [f.configuration.step for f in r]
+    # a state the uninterrupted run passed through, its neighbour list rebuilt as there: the same bytes
+    _same_bytes(out, reference)
 
 
 def test_two_runs_on_one_directory_the_second_is_refused_the_first_intact(inputs, reference, capsys):
@@ -185,9 +181,9 @@ def test_a_finished_run_is_extended_by_raising_its_strain_or_steps(inputs, refer
     assert np.array_equal(steps, np.arange(10, 3001, 10))
     assert json.loads((out / schema.RUNINFO).read_text())["end_step"] == 3000
     assert "steps = 3000" in (out / schema.CONFIG).read_text()
-    # the state after 3000 steps is the reference's to round-off (the extension restarted its neighbour list)
-    assert np.allclose(State.load(out / schema.CHECKPOINT).positions,
-                       State.load(reference / schema.CHECKPOINT).positions, atol=1e-8, rtol=0)
+    # the shorter run ended on the checkpoint and frame grids (every 200 and 100 steps), where the longer run
+    # rebuilds its neighbour list too: the extended run is the longer run, byte for byte
+    _same_bytes(out, reference)
 
 
 def test_a_rerun_without_a_config_uses_the_directory_s_own(inputs, reference, capsys):
@@ -211,3 +207,100 @@ def test_from_a_state_with_other_n_and_phi_adopts_them_and_says_so(inputs, tmp_p
     stored = RunConfig.load(out / schema.CONFIG)
     assert stored.system.n_particles == 256 and stored.system.volume_fraction == pytest.approx(0.45, rel=1e-6)
     assert cli.main(argv) == 0  # the same command again: complete, not refused for the adopted values
+
+
+# ---------------------------------------------------------------- byte for byte at 1, 11 and 30 frames
+# 1000 steps, a checkpoint every 50; trajectory_every 1000, 95 and 34 give 1, 11 and 30 frames (the last one at the
+# end). gsd's index block (128 entries, ~12 a frame) first grows at ~11 frames and again before 30, and its name
+# list with the first frame; the 11-frame run has friction, so frames with and without contacts.
+BYTES_TOML = TINY_RUN_TOML + "steps = 1000\ncheckpoint_every = 50\n"
+FRAMES = {1: ("--set", "run.trajectory_every=1000"),
+          11: ("--set", "run.trajectory_every=95", "--set", "model.friction=true",
+               "--set", "model.contact_stiffness=10000"),
+          30: ("--set", "run.trajectory_every=34")}
+# where the interruption comes: (method of RunObserver, step) — kill -9 right after a frame written past the last
+# checkpoint (it must be dropped), SIGTERM between two checkpoints (the run goes on to the next one)
+KILL_AT = {1: ("on_frame", 1000), 11: ("on_frame", 950), 30: ("on_frame", 884)}
+HOOK = """
+import os, sys
+from densesusp import cli, simulation
+method, at, sig = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+original = getattr(simulation.RunObserver, method)
+def hooked(self, state, *args, **kwargs):
+    original(self, state, *args, **kwargs)
+    if state.step == at:
+        os.kill(os.getpid(), sig)
+setattr(simulation.RunObserver, method, hooked)
+sys.exit(cli.main(sys.argv[4:]))
+"""
+
+
+@pytest.fixture(scope="module")
+def bytes_inputs(inputs):
+    (inputs / "bytes.toml").write_text(BYTES_TOML)
+    return inputs
+
+
+def _bytes_argv(inputs, out, n_frames, *extra):
+    return ["run", str(inputs / "bytes.toml"), "--out", str(out), "--from", str(inputs / "start.gsd"), "--quiet",
+            *FRAMES[n_frames], *extra]
+
+
+@pytest.fixture(scope="module")
+def bytes_reference(bytes_inputs):
+    refs = {}
+
+    def get(n_frames):
+        if n_frames not in refs:
+            out = bytes_inputs / f"bytes_reference_{n_frames}"
+            assert cli.main(_bytes_argv(bytes_inputs, out, n_frames)) == 0
+            with open_gsd(out / schema.TRAJECTORY) as traj:
+                assert len(traj) == n_frames
+            refs[n_frames] = out
+        return refs[n_frames]
+
+    return get
+
+
+def _interrupted(inputs, out, n_frames, method, at, sig):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p), NUMBA_NUM_THREADS="1")
+    argv = [sys.executable, "-c", HOOK, method, str(at), str(int(sig)), *_bytes_argv(inputs, out, n_frames)]
+    return subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("n_frames", sorted(FRAMES))
+def test_kill_9_after_a_frame_past_the_checkpoint_resumes_byte_identical(bytes_inputs, bytes_reference, n_frames):
+    out = bytes_inputs / f"bytes_killed_{n_frames}"
+    method, at = KILL_AT[n_frames]
+    proc = _interrupted(bytes_inputs, out, n_frames, method, at, signal.SIGKILL)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    assert _checkpoint_step(out) == at // 50 * 50 - 50 * (at % 50 == 0)  # the frame came after the last one
+    with open_gsd(out / schema.TRAJECTORY) as traj:
+        assert traj[-1].configuration.step == at > _checkpoint_step(out)
+    assert cli.main(_bytes_argv(bytes_inputs, out, n_frames)) == 0
+    _same_bytes(out, bytes_reference(n_frames))
+
+
+@pytest.mark.parametrize("n_frames", sorted(FRAMES))
+def test_sigterm_stops_at_the_next_checkpoint_and_resumes_byte_identical(bytes_inputs, bytes_reference, n_frames):
+    out = bytes_inputs / f"bytes_terminated_{n_frames}"
+    proc = _interrupted(bytes_inputs, out, n_frames, "on_sample", 730, signal.SIGTERM)
+    assert proc.returncode == 128 + signal.SIGTERM, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert "SIGTERM: the run stops at its next checkpoint (every 50 steps)" in proc.stderr
+    assert "stopped by SIGTERM at step 750" in lines[-1] and "Traceback" not in proc.stderr
+    assert _checkpoint_step(out) == 750 and read_thermo(out / schema.THERMO)["step"][-1] == 750
+    assert cli.main(_bytes_argv(bytes_inputs, out, n_frames)) == 0
+    _same_bytes(out, bytes_reference(n_frames))
+
+
+@pytest.mark.parametrize("n_frames", sorted(FRAMES))
+def test_an_extended_run_is_byte_identical_to_the_longer_run(bytes_inputs, bytes_reference, n_frames, capsys):
+    """500 steps, then extended to 1000: the end frame of the shorter run (step 500, off the frame grid) goes."""
+    out = bytes_inputs / f"bytes_extended_{n_frames}"
+    assert cli.main(_bytes_argv(bytes_inputs, out, n_frames, "--set", "run.steps=500")) == 0
+    with open_gsd(out / schema.TRAJECTORY) as traj:
+        assert traj[-1].configuration.step == 500
+    assert cli.main(_bytes_argv(bytes_inputs, out, n_frames)) == 0
+    assert "the run's end moves from step 500 to step 1000" in capsys.readouterr().err
+    _same_bytes(out, bytes_reference(n_frames))

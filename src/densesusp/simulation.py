@@ -74,7 +74,8 @@ class RunObserver:
         self.trajectory_every = run.trajectory_every
         self.checkpoint_every = run.checkpoint_every
         self.thermo = ThermoWriter(self.out / THERMO, self.resume_step)
-        self.trajectory = TrajectoryWriter(self.out / TRAJECTORY, self.resume_step, run.frame_groups)
+        self.trajectory = TrajectoryWriter(self.out / TRAJECTORY, self.resume_step, run.frame_groups,
+                                           run.trajectory_every)
         self.bar = None
         self._announced, self._signame = False, "a stop request"
 

@@ -180,14 +180,15 @@ def _write_frame(file, chunks: dict[str, np.ndarray]) -> None:
 
 class TrajectoryWriter:
     """Appends frames holding ``groups`` (``run.frame_contents``); on resume keeps only the frames at or before the
-    checkpoint step, rewritten as the uninterrupted writer laid them out (:func:`rewind`)."""
+    checkpoint step, rewritten as the uninterrupted writer laid them out (:func:`rewind`; ``every``: the run's
+    ``trajectory_every``, which drops an end frame off that grid at the checkpoint step, as the run goes on)."""
 
     def __init__(self, path: str | Path, resume_step: int | None = None,
-                 groups: tuple[str, ...] = schema.FRAME_GROUPS):
+                 groups: tuple[str, ...] = schema.FRAME_GROUPS, every: int | None = None):
         self.path = Path(path)
         self.groups = tuple(groups)
         if resume_step is not None and self.path.exists():
-            rewind(self.path, resume_step)
+            rewind(self.path, resume_step, every)
             self._file = gsd.fl.open(str(self.path), "a")
         else:
             self._file = gsd.fl.open(str(self.path), "w", application=APPLICATION, schema=SCHEMA,
@@ -202,11 +203,13 @@ class TrajectoryWriter:
         self._file.close()
 
 
-def rewind(path: str | Path, step: int) -> int:
+def rewind(path: str | Path, step: int, every: int | None = None) -> int:
     """Keep the frames of ``path`` at or before ``step``: the file is rewritten frame by frame as
     :class:`TrajectoryWriter` wrote them (each frame's own chunks in sorted order, flushed), so it holds the
     bytes the writer had left after the last kept frame; whatever was written after it (a frame past the
-    checkpoint, a half-written one of a killed run) is gone. Returns the number of frames kept."""
+    checkpoint, a half-written one of a killed run) is gone. With ``every``, a frame at ``step`` itself is kept
+    only on the grid of ``every`` steps: off it, it is the end frame of a run that is now extended, which the
+    longer run does not write. Returns the number of frames kept."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     try:
@@ -220,7 +223,8 @@ def rewind(path: str | Path, step: int) -> int:
         first_step = _frame_step(src, 0, None) if src.nframes else None
         kept = 0
         for i in range(src.nframes):
-            if _frame_step(src, i, first_step) > step:
+            at = _frame_step(src, i, first_step)
+            if at > step or (at == step and every and at % every):
                 break
             _write_frame(dst, {name: src.read_chunk(frame=i, name=name) for name in names
                                if src.chunk_exists(frame=i, name=name)})
