@@ -212,12 +212,13 @@ def test_from_a_state_with_other_n_and_phi_adopts_them_and_says_so(inputs, tmp_p
 # ---------------------------------------------------------------- byte for byte at 1, 11 and 30 frames
 # 1000 steps, a checkpoint every 50; trajectory_every 1000, 95 and 34 give 1, 11 and 30 frames (the last one at the
 # end). gsd's index block (128 entries, ~12 a frame) first grows at ~11 frames and again before 30, and its name
-# list with the first frame; the 11-frame run has friction, so frames with and without contacts.
+# list with the first frame; the 11-frame run has friction from a denser start at rate 10, so frames without
+# contacts and then with them (0 ... 0, 3, 23, 59).
 BYTES_TOML = TINY_RUN_TOML + "steps = 1000\ncheckpoint_every = 50\n"
-FRAMES = {1: ("--set", "run.trajectory_every=1000"),
-          11: ("--set", "run.trajectory_every=95", "--set", "model.friction=true",
-               "--set", "model.contact_stiffness=10000"),
-          30: ("--set", "run.trajectory_every=34")}
+FRAMES = {1: ("start.gsd", "--set", "run.trajectory_every=1000"),
+          11: ("dense.gsd", "--set", "run.trajectory_every=95", "--set", "model.friction=true",
+               "--set", "model.contact_stiffness=10000", "--set", "run.timestep=2e-5", "--set", "shear.rate=10"),
+          30: ("start.gsd", "--set", "run.trajectory_every=34")}
 # where the interruption comes: (method of RunObserver, step) — kill -9 right after a frame written past the last
 # checkpoint (it must be dropped), SIGTERM between two checkpoints (the run goes on to the next one)
 KILL_AT = {1: ("on_frame", 1000), 11: ("on_frame", 950), 30: ("on_frame", 884)}
@@ -238,12 +239,19 @@ sys.exit(cli.main(sys.argv[4:]))
 @pytest.fixture(scope="module")
 def bytes_inputs(inputs):
     (inputs / "bytes.toml").write_text(BYTES_TOML)
+    st = fcc_lattice_state(108, 0.55, 1)
+    st.positions += np.random.default_rng(2).normal(scale=0.02, size=st.positions.shape)
+    st.box.wrap(st.positions)
+    w = TrajectoryWriter(inputs / "dense.gsd")
+    w.write(st, 0.0)
+    w.close()
     return inputs
 
 
 def _bytes_argv(inputs, out, n_frames, *extra):
-    return ["run", str(inputs / "bytes.toml"), "--out", str(out), "--from", str(inputs / "start.gsd"), "--quiet",
-            *FRAMES[n_frames], *extra]
+    start, *settings = FRAMES[n_frames]
+    return ["run", str(inputs / "bytes.toml"), "--out", str(out), "--from", str(inputs / start), "--quiet",
+            *settings, *extra]
 
 
 @pytest.fixture(scope="module")
@@ -256,6 +264,9 @@ def bytes_reference(bytes_inputs):
             assert cli.main(_bytes_argv(bytes_inputs, out, n_frames)) == 0
             with open_gsd(out / schema.TRAJECTORY) as traj:
                 assert len(traj) == n_frames
+                if n_frames == 11:  # frames without contacts, and with them (and after the kill's checkpoint)
+                    counts = [int(f.bonds.N) for f in traj]
+                    assert counts[0] == 0 and counts[8] > 0, counts
             refs[n_frames] = out
         return refs[n_frames]
 
