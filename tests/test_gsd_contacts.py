@@ -173,3 +173,8 @@ def test_a_file_in_the_earlier_layout_reads_each_frame_as_it_was(tmp_path, count
             np.testing.assert_array_equal(frame.contacts, c["pairs"])
     notes = [str(w.message) for w in caught]
     assert len(notes) == 2 and "earlier densesusp" in notes[0] and "\n" not in notes[0]  # one per opening
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert cli.main(["analyze", str(path), "--out", str(tmp_path / "a"), "--no-progress"]) == 0
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert [row["n_contacts"] for row in summary["per_frame"]] == list(counts)

@@ -41,6 +41,7 @@ APPLICATION = "densesusp"  # the header of the files it writes
 SCHEMA, SCHEMA_VERSION = "hoomd", [2, 0]  # what gsd.hoomd.open writes
 BOND_LOGS = ("normal_force", "tangential_force", "sliding", "overlap", "spring")
 BOND_WIDTH = {"tangential_force": 3, "spring": 3}  # the others: one value per contact
+_NOTED: dict = {}  # the warnings registry of the earlier-layout note
 
 
 class _ContactsOfItsOwn:
@@ -62,9 +63,11 @@ class _ContactsOfItsOwn:
         if name in self._bond_logs and not self._file.chunk_exists(frame=frame, name=name):
             if not self._noted:
                 self._noted = True
-                warnings.warn(f"note: {str(self._path)!r} was written by an earlier densesusp, which left the "
-                              "contact chunks out of frames without contacts: those frames read as having none",
-                              stacklevel=2)
+                # one line ("densesusp:0: UserWarning: note: ..."), once per file and process
+                warnings.warn_explicit(f"note: {str(self._path)!r} was written by an earlier densesusp, which left "
+                                       "the contact chunks out of frames without contacts: those frames read as "
+                                       "having none", UserWarning, "densesusp", 0, module=__name__,
+                                       registry=_NOTED)
             width = BOND_WIDTH.get(name.rsplit("/", 1)[-1], 1)
             return np.zeros((0, width) if width > 1 else 0)
         return self._file.read_chunk(frame=frame, name=name)
