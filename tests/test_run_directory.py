@@ -315,3 +315,11 @@ def test_an_extended_run_is_byte_identical_to_the_longer_run(bytes_inputs, bytes
     assert cli.main(_bytes_argv(bytes_inputs, out, n_frames)) == 0
     assert "the run's end moves from step 500 to step 1000" in capsys.readouterr().err
     _same_bytes(out, bytes_reference(n_frames))
+
+
+def test_sigterm_in_the_last_checkpoint_interval_lets_the_run_finish(bytes_inputs, bytes_reference):
+    out = bytes_inputs / "bytes_terminated_late"
+    proc = _interrupted(bytes_inputs, out, 1, "on_sample", 980, signal.SIGTERM)
+    assert proc.returncode == 0, proc.stderr
+    assert "SIGTERM: the run reached its end at step 1000 first; it is complete" in proc.stderr
+    _same_bytes(out, bytes_reference(1))

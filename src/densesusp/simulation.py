@@ -208,11 +208,14 @@ def _run_locked(config, rundir: RunDirectory, from_state, progress: bool, log, a
             observer.close(failed=True)
             raise
         observer.close()
-    if caught:
+    jammed = getattr(getattr(engine, "shear", None), "jammed", None)
+    ended = jammed or ((state.step >= end_step) if end_step is not None else strain_reached(state.strain, end_strain))
+    if caught and ended:  # the next checkpoint was the run's last
+        log(f"{signal.Signals(caught[0]).name}: the run reached its end at step {state.step} first; it is complete")
+    elif caught:
         name = signal.Signals(caught[0]).name
         raise RunInterrupted(f"stopped by {name} at step {state.step} (strain {state.strain:.4g}) with a checkpoint in "
                              f"{out}; run the same command again to resume", caught[0])
-    jammed = getattr(getattr(engine, "shear", None), "jammed", None)
     if jammed:
         log(f"{out}: {jammed}; the run ends at step {state.step} (strain {state.strain:.4g})")
     return state

@@ -226,6 +226,8 @@ def rewind(path: str | Path, step: int, every: int | None = None) -> int:
         first_step = _frame_step(src, 0, None) if src.nframes else None
         kept = 0
         for i in range(src.nframes):
+            if i and not src.chunk_exists(frame=i, name="configuration/step"):
+                break  # every frame after the first has its own step: this one was cut short
             at = _frame_step(src, i, first_step)
             if at > step or (at == step and every and at % every):
                 break
