@@ -16,7 +16,8 @@ A new run ``--from`` a state adopts the state's particle number and volume fract
 to config.toml) or refuses a state the config cannot run. SIGTERM (and Ctrl-C) stop the native engine at its next
 scheduled checkpoint (``run.checkpoint_every``; :class:`~densesusp.errors.RunInterrupted`), a state the
 uninterrupted run passes through with its neighbour list rebuilt as there, so the resumed run's outputs are
-byte-identical too; a second signal stops at once, leaving the last checkpoint to resume from (as kill -9 does).
+byte-identical too; a second signal stops at once, leaving the last checkpoint to resume from (as kill -9 does);
+a signal in the run's last checkpoint interval lets it finish.
 Resuming keeps the thermo rows and frames up to the checkpoint; trajectory.gsd is rewritten up to it as the
 uninterrupted writer laid it out (:func:`densesusp.io.gsd.rewind`).
 """
