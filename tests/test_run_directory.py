@@ -317,6 +317,17 @@ def test_an_extended_run_is_byte_identical_to_the_longer_run(bytes_inputs, bytes
     _same_bytes(out, bytes_reference(n_frames))
 
 
+def test_a_run_extended_by_its_strain_is_byte_identical_to_the_longer_run(bytes_inputs, capsys):
+    """shear.strain 0.05 (500 steps at rate 1, dt 1e-4), then 0.1 (1000 steps), against a run of 0.1 (30 frames)."""
+    by_strain = ("--set", "run.steps=0", "--set", "shear.strain=0.1")
+    ref, out = bytes_inputs / "bytes_strain_reference", bytes_inputs / "bytes_strain_extended"
+    assert cli.main(_bytes_argv(bytes_inputs, ref, 30, *by_strain)) == 0
+    assert cli.main(_bytes_argv(bytes_inputs, out, 30, *by_strain, "--set", "shear.strain=0.05")) == 0
+    assert cli.main(_bytes_argv(bytes_inputs, out, 30, *by_strain)) == 0
+    assert "shear.strain 0.05 -> 0.1" in capsys.readouterr().err
+    _same_bytes(out, ref)
+
+
 def test_sigterm_in_the_last_checkpoint_interval_lets_the_run_finish(bytes_inputs, bytes_reference):
     out = bytes_inputs / "bytes_terminated_late"
     proc = _interrupted(bytes_inputs, out, 1, "on_sample", 980, signal.SIGTERM)
