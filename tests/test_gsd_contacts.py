@@ -178,3 +178,34 @@ def test_a_file_in_the_earlier_layout_reads_each_frame_as_it_was(tmp_path, count
         assert cli.main(["analyze", str(path), "--out", str(tmp_path / "a"), "--no-progress"]) == 0
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert [row["n_contacts"] for row in summary["per_frame"]] == list(counts)
+
+
+def _write(path, frames, resume_step=None):
+    from densesusp.io.gsd import TrajectoryWriter
+
+    w = TrajectoryWriter(path, resume_step)
+    for st, c in frames:
+        w.write(st, 1.0, None, c)
+    w.close()
+
+
+@pytest.mark.parametrize("n_frames, keep", [(1, 0), (12, 11), (40, 30)])
+def test_rewind_leaves_the_bytes_of_a_writer_that_stopped_there(tmp_path, n_frames, keep):
+    """gsd's index block (128 entries) grows as frames are added; a rewound file is the one a writer that
+    stopped after frame ``keep`` left, and appending to it gives the uninterrupted file, byte for byte."""
+    from densesusp.io.gsd import rewind
+
+    st = fcc_lattice_state(N, 0.5, 1)
+    frames = []
+    for k in range(n_frames):
+        st.step, st.box.strain = 100 * (k + 1), 0.01 * k
+        frames.append((st.copy(), _contacts(st, (0, 4, 0, 9)[k % 4], k)))
+    _write(tmp_path / "full.gsd", frames)
+    _write(tmp_path / "prefix.gsd", frames[:keep])
+    whole = (tmp_path / "full.gsd").read_bytes()
+    with open(tmp_path / "killed.gsd", "wb") as fh:  # a writer killed while writing the next frame's data
+        fh.write(whole + b"\x07" * 5000)
+    assert rewind(tmp_path / "killed.gsd", 100 * keep + 50) == keep
+    assert (tmp_path / "killed.gsd").read_bytes() == (tmp_path / "prefix.gsd").read_bytes()
+    _write(tmp_path / "killed.gsd", frames[keep:], resume_step=100 * keep)
+    assert (tmp_path / "killed.gsd").read_bytes() == whole

@@ -220,21 +220,30 @@ def rewind(path: str | Path, step: int, every: int | None = None) -> int:
     except RuntimeError as exc:
         raise InputError(f"trajectory {str(path)!r} cannot be resumed: it is not a readable GSD file ({exc}); "
                          "move it away to resume without the frames it held") from exc
-    with src, gsd.fl.open(str(tmp), "w", application=src.application, schema=src.schema,
-                          schema_version=list(src.schema_version)) as dst:
-        names = src.find_matching_chunk_names("")
-        first_step = _frame_step(src, 0, None) if src.nframes else None
-        kept = 0
-        for i in range(src.nframes):
-            if i and not src.chunk_exists(frame=i, name="configuration/step"):
-                break  # every frame after the first has its own step: this one was cut short
-            at = _frame_step(src, i, first_step)
-            if at > step or (at == step and every and at % every):
-                break
-            _write_frame(dst, {name: src.read_chunk(frame=i, name=name) for name in names
-                               if src.chunk_exists(frame=i, name=name)})
-            kept += 1
+    try:
+        with src, gsd.fl.open(str(tmp), "w", application=src.application, schema=src.schema,
+                              schema_version=list(src.schema_version)) as dst:
+            kept = _replay(src, dst, step, every)
+    except BaseException:  # a full disk, a signal: the trajectory stays as it was
+        tmp.unlink(missing_ok=True)
+        raise
     tmp.replace(path)
+    return kept
+
+
+def _replay(src, dst, step: int, every: int | None) -> int:
+    names = src.find_matching_chunk_names("")
+    first_step = _frame_step(src, 0, None) if src.nframes else None
+    kept = 0
+    for i in range(src.nframes):
+        if i and not src.chunk_exists(frame=i, name="configuration/step"):
+            break  # every frame after the first has its own step: this one was cut short
+        at = _frame_step(src, i, first_step)
+        if at > step or (at == step and every and at % every):
+            break
+        _write_frame(dst, {name: src.read_chunk(frame=i, name=name) for name in names
+                           if src.chunk_exists(frame=i, name=name)})
+        kept += 1
     return kept
 
 
