@@ -203,14 +203,13 @@ class NativeEngine:
                     observer.on_sample(state, self.observables(work))
                 if want_frame:
                     self._frame(work, state, observer)
-                stop = getattr(observer, "stop_requested", False)  # SIGTERM: checkpoint here and return
-                if nxt % ce == 0 or nxt == end or stop:
+                if nxt % ce == 0 or nxt == end:
                     self.store_contacts(work)
                     self._publish(work, state)
                     saved = self.saved_forces()
                     observer.on_checkpoint(state, saved)
-                    if stop:
-                        break
+                    if getattr(observer, "stop_requested", False):  # SIGTERM: stop at this scheduled checkpoint,
+                        break  # a state the uninterrupted run passes through (its list is rebuilt here too)
                     if sorting:  # re-sort from the checkpoint, as a run resumed from it does
                         work = self._begin(state, saved, True)
                     else:
