@@ -19,7 +19,7 @@ from conftest import TINY_RUN_TOML
 
 from densesusp import cli
 from densesusp.config import RunConfig
-from densesusp.io.gsd import TrajectoryWriter, make_frame
+from densesusp.io.gsd import TrajectoryWriter
 from densesusp.rundir import RunDirectory
 from densesusp.state import fcc_lattice_state
 
@@ -89,7 +89,13 @@ def files(tmp_path_factory):
     f["full"] = full
     # start states no engine may be entered with (densesusp.validation): GSD frames and checkpoints
     def bad_gsd(name, change, start=state):
-        frame = make_frame(start, 0.0)
+        good = d / f"_{name}.good.gsd"  # the writer's own frame, read back as a gsd.hoomd.Frame to be spoiled
+        w = TrajectoryWriter(good)
+        w.write(start, 0.0)
+        w.close()
+        with gsd.hoomd.open(good, "r") as fh:
+            frame = fh[0]
+        good.unlink()
         change(frame)
         with gsd.hoomd.open(path(name), "w") as fh:
             fh.append(frame)
@@ -478,7 +484,7 @@ def test_sigterm_during_preparation_stops_cleanly(command, files, tmp_path):
         seen.append(line)
         if line.startswith("prepare:"):
             break
-    time.sleep(0.5)
+    time.sleep(2.0)  # into the melt (30 time units: many seconds), past the kernels' cache loading
     proc.send_signal(signal.SIGTERM)
     rest = proc.stderr.read()
     rc = proc.wait(timeout=120)

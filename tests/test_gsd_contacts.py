@@ -54,8 +54,8 @@ def _frictional_run_directory(out):
     for k, nb in enumerate(COUNTS):
         st.step, st.time = 100 * (k + 1), 0.01 * (k + 1)
         st.box.strain = 0.01 * (k + 1)
-        obs.on_sample(st, {"step": st.step, "time": st.time, "strain": st.strain, "viscosity": 9.0,
-                           "viscosity_r": 10.0, "sigma_xz": 9.0, "pressure": 20.0, "temperature": 1.0})
+        obs.on_sample(st, {"step": st.step, "time": st.time, "strain": st.strain, "eta_r": 10.0,
+                           "sigma_xz": 9.0, "pressure": 20.0, "temperature": 1.0})
         c = _contacts(st, nb, k)
         obs.on_frame(st, None, c)
         written.append((st.copy(), c))

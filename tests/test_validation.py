@@ -171,7 +171,7 @@ def test_half_written_thermo_is_read_to_its_last_complete_row_with_a_note(tmp_pa
     (run / "thermo.csv").write_bytes(b"\n".join(lines[:9]) + b"\n" + lines[9][: len(lines[9]) // 2])
     t = read_thermo(run / "thermo.csv")
     assert cut_rows(run / "thermo.csv") == 1 and len(t["step"]) == 8
-    assert np.array_equal(t["viscosity"], whole["viscosity"][:8]) and t["strain"][-1] == pytest.approx(0.008)
+    assert np.array_equal(t["eta_r"], whole["eta_r"][:8]) and t["strain"][-1] == pytest.approx(0.008)
     capsys.readouterr()
     assert cli.main(["plot", str(run)]) == 0
     err = capsys.readouterr().err

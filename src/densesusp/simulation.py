@@ -380,12 +380,17 @@ class interrupt_on_signals:
     def __init__(self, what: str):
         self.what = what
         self.previous = {}
+        self.caught = None
+
+    def _interrupted(self, signum) -> RunInterrupted:
+        name = signal.Signals(signum).name
+        return RunInterrupted(f"stopped by {name} during {self.what}, before the shear run (no checkpoint yet); run "
+                              "the same command again to start over (the preparation is set by the config: the "
+                              "same state)", signum)
 
     def _handle(self, signum, frame):
-        name = signal.Signals(signum).name
-        raise RunInterrupted(f"stopped by {name} during {self.what}, before the shear run (no checkpoint yet); run "
-                             "the same command again to start over (the preparation is set by the config: the "
-                             "same state)", signum)
+        self.caught = signum
+        raise self._interrupted(signum)
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
@@ -393,9 +398,11 @@ class interrupt_on_signals:
                 self.previous[sig] = signal.signal(sig, self._handle)
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, exc, tb):
         for sig, handler in self.previous.items():
             signal.signal(sig, handler)
+        if self.caught is not None and exc_type is None:  # the exception was swallowed on its way (e.g. by numba's
+            raise self._interrupted(self.caught)           # cache loader): the stop is still honoured, at the end
         return False
 
 
