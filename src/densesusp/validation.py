@@ -11,8 +11,8 @@ preparation or the Python API; whatever its source, :func:`check_state` refuses,
   round-off (:data:`WRAP_SLACK`) of it, which are left bit for bit as they are (resumed runs stay exact);
 - a step < 0; contact pairs with an index outside ``[0, N)``, ``i >= j``, or non-finite springs;
 - two spheres overlapping deeper than the model produces: the centre distance ``r < 1 − δ_max`` with
-  ``δ_max`` = :data:`MAX_OVERLAP_FRICTION` (0.2 d: frictional contacts reach 9–14 % at γ̇ = 10, shared/MODEL.md,
-  Forces 5) or :data:`MAX_OVERLAP` without friction (0.1 d: the Yukawa force A e^(κδ) is then already 2e7 kT/d;
+  ``δ_max`` = :data:`MAX_OVERLAP_FRICTION` (0.35 d: frictional contacts reach 9–14 % at γ̇ = 10, shared/MODEL.md,
+  Forces 5, and stress control at φ = 0.58 16–21 %, docs/rheometer.md) or :data:`MAX_OVERLAP` without friction (0.1 d: the Yukawa force A e^(κδ) is then already 2e7 kT/d;
   deeper, the first step blows up and would be blamed on the timestep).
 
 :func:`check_frame_attributes` refuses what a GSD frame can hold but densesusp does not model (diameters other
@@ -28,7 +28,7 @@ import numpy as np
 from .errors import InputError
 
 MAX_OVERLAP = 0.1  # d, without friction
-MAX_OVERLAP_FRICTION = 0.2  # d, with frictional contacts
+MAX_OVERLAP_FRICTION = 0.35  # d, with frictional contacts (stress control at phi = 0.58 reaches 21 %)
 DIAMETER_TOLERANCE = 1e-6
 WRAP_SLACK = 1e-9  # relative: positions this close outside [0, L) are round-off, left as they are
 
