@@ -12,8 +12,9 @@ preparation or the Python API; whatever its source, :func:`check_state` refuses,
 - a step < 0; contact pairs with an index outside ``[0, N)``, ``i >= j``, or non-finite springs;
 - two spheres overlapping deeper than the model produces: the centre distance ``r < 1 − δ_max`` with
   ``δ_max`` = :data:`MAX_OVERLAP_FRICTION` (0.35 d: frictional contacts reach 9–14 % at γ̇ = 10, shared/MODEL.md,
-  Forces 5, and stress control at φ = 0.58 16–21 %, docs/rheometer.md) or :data:`MAX_OVERLAP` without friction (0.1 d: the Yukawa force A e^(κδ) is then already 2e7 kT/d;
-  deeper, the first step blows up and would be blamed on the timestep).
+  Forces 5, and up to 16–21 % at high stress, docs/validation.md) or :data:`MAX_OVERLAP` without friction (0.1 d:
+  the Yukawa force A e^(κδ) is then already 2e7 kT/d; deeper, the first step blows up and would be blamed on the
+  timestep).
 
 :func:`check_frame_attributes` refuses what a GSD frame can hold but densesusp does not model (diameters other
 than 1, several particle types, a 2D system), and :func:`check_points` / :func:`check_lengths` the arrays and
