@@ -20,6 +20,7 @@ from pathlib import Path
 from . import __version__
 from .config import ConfigError, RunConfig
 from .errors import DensesuspError, InputError, RunInterrupted, SimulationUnstable
+from .registry import capabilities, engine_names
 
 EXIT_ERROR, EXIT_UNSTABLE, EXIT_OS, EXIT_BUG = 2, 3, 4, 70
 
@@ -63,6 +64,9 @@ def _parse_set(items: list[str]) -> dict:
 def _load(args) -> RunConfig:
     overrides = _parse_set(args.set)
     if getattr(args, "engine", None):
+        if args.engine not in engine_names():
+            raise ConfigError(f"--engine {args.engine!r} is not allowed: one of {engine_names()} (more by a plug-in, "
+                              "docs/architecture.md)")
         overrides["run.engine"] = args.engine
     stored = Path(args.out) / "config.toml" if getattr(args, "out", None) is not None else None
     if args.config is None and args.command == "run" and stored.is_file():  # a rerun: the directory's own config
@@ -97,7 +101,7 @@ def _announce(cfg: RunConfig) -> None:
 
 def _compile_note(cfg: RunConfig) -> None:
     """Say so before numba compiles the native kernels (about a minute, once per installation)."""
-    if cfg.run.engine == "native" and not _kernels_cached():
+    if capabilities(cfg.run.engine).compiles and not _kernels_cached():
         _log("compiling kernels (first run only, about a minute)")
 
 
@@ -255,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, type=Path, help="run directory (created; resumed if it has a checkpoint)")
     p.add_argument("--from", dest="from_state", type=Path,
                    help="start from this state: trajectory.gsd (last frame), checkpoint.npz or a run directory")
-    p.add_argument("--engine", choices=["native", "lammps"], help="override run.engine")
+    p.add_argument("--engine", help="override run.engine: native, lammps or a plug-in's (docs/architecture.md)")
     p.add_argument("--plot", action="store_true", help="write viscosity_vs_strain.png at the end")
     p.set_defaults(func=cmd_run)
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from . import schema
+from . import registry, schema
 from .config_toml import section_table, toml_document
 from .errors import ConfigError  # noqa: F401  (re-exported: raised by every check below)
 
@@ -159,8 +159,6 @@ class PrepareConfig:
                "in (0, 1]")
 
 
-ENGINES = ("native", "lammps")
-INTEGRATORS = ("verlet", "implicit")
 DRIFTS = ("none", "rfd", "midpoint")
 
 
@@ -242,8 +240,7 @@ class RunSettings:
         return tuple(g for g in schema.FRAME_GROUPS if g in chosen)
 
     def validate(self) -> None:
-        _check("run.engine", self.engine, self.engine in ENGINES, f"one of {ENGINES}")
-        _check("run.integrator", self.integrator, self.integrator in INTEGRATORS, f"one of {INTEGRATORS}")
+        registry.integrator_entry(self.engine, self.integrator)  # both registered, and the engine runs it
         _check("run.timestep", self.timestep, 0 < self.timestep <= 1e-2, "0 < timestep <= 1e-2")
         _check("run.steps", self.steps, isinstance(self.steps, int) and self.steps >= 0,
                "an integer >= 0 (0: from shear.strain / shear.rate)")
@@ -263,13 +260,10 @@ class RunSettings:
                or self.spatial_sort == "auto", '"auto", true or false')
         self.implicit.validate()
         imp = self.implicit
-        if self.integrator == "implicit" and imp.adaptive:
+        if registry.adapts_timestep(self):
             _check("run.timestep", self.timestep, imp.dt_min <= self.timestep <= imp.dt_max,
                    f"run.implicit.dt_min <= timestep <= run.implicit.dt_max ({imp.dt_min:g} .. {imp.dt_max:g}) with "
                    "the adaptive implicit step")
-        if self.integrator == "implicit" and self.engine != "native":
-            raise ConfigError(f"run.integrator = 'implicit' is not allowed with run.engine = {self.engine!r}: "
-                              "the implicit step exists in the native engine only")
 
 
 PAPER_RATES = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0]
@@ -395,8 +389,7 @@ class RunConfig:
         the strain)."""
         if self.run.steps or self.shear.mode == "oscillatory":
             return False
-        return self.shear.mode == "stress" or (self.run.integrator == "implicit" and self.run.implicit.adaptive
-                                               and self.shear.rate > 0)
+        return self.shear.mode == "stress" or (registry.adapts_timestep(self.run) and self.shear.rate > 0)
 
     @property
     def contact_stiffness(self) -> float:
@@ -414,7 +407,8 @@ class RunConfig:
                f"interaction range plus skin ({minimum:.3g} d): use more particles")
         from .shear import check_modes
 
-        check_modes(self)  # the rheometer's rules across sections (engine, run length, friction, sweep axes)
+        registry.check_config(self)  # what the engine can run: the integrator, the shear mode, friction
+        check_modes(self)  # the rheometer's rules across sections (run length, friction, sweep axes)
         if self.shear.mode == "rate" and self.shear.rate == 0 and self.run.steps == 0:
             raise ConfigError("run.steps = 0 is not allowed when shear.rate = 0: an equilibrium run needs run.steps")
         r = self.run
@@ -458,8 +452,8 @@ class RunConfig:
                               + ("shear.mode = 'stress'" if self.shear.mode == "stress" else
                                  "the adaptive implicit step") + " and run.steps = 0: the run ends at shear.strain, "
                               "give shear.strain > 0")
-        if r.engine == "native" and r.ranks != 1:
-            raise ConfigError(f"run.ranks = {r.ranks} is not allowed with run.engine = 'native': the native engine "
+        if r.ranks != 1 and not registry.capabilities(r.engine).ranks:
+            raise ConfigError(f"run.ranks = {r.ranks} is not allowed with run.engine = {r.engine!r}: the engine "
                               "is one process (set run.threads for its cores), ranks are MPI ranks of the LAMMPS "
                               "engine")
         return self

@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 
 from .errors import ConfigError
+from .registry import adapts_timestep, integrator_capabilities
 
 JAM_RATE = 1e-5  # 1/τ, Pe ≈ 2.4e-5: a thousand times below the paper's slowest rate (0.01)
 ERROR_CLIP = 4.0  # largest relative stress error one update acts on
@@ -181,9 +182,9 @@ class StressControl(RateControl):
 
 def check_modes(config) -> None:
     """The rules of ``[shear] mode`` that span sections of a :class:`densesusp.config.RunConfig` (one-line
-    :class:`ConfigError` each): the native engine only; stress control with friction needs a fixed contact
-    stiffness; an oscillatory run's length is ``shear.cycles`` or ``run.steps`` and its step is fixed; the sweep's
-    ``stresses`` / ``frequencies`` need their mode."""
+    :class:`ConfigError` each): stress control with friction needs a fixed contact stiffness; an oscillatory run's
+    length is ``shear.cycles`` or ``run.steps`` and its step is fixed; the sweep's ``stresses`` / ``frequencies``
+    need their mode. Whether the engine runs the mode is its capability (:func:`densesusp.registry.check_config`)."""
     sh, r, sw = config.shear, config.run, config.sweep
     for name, mode in (("stresses", "stress"), ("frequencies", "oscillatory")):
         if getattr(sw, name) and sh.mode != mode:
@@ -191,9 +192,6 @@ def check_modes(config) -> None:
                               f"needs shear.mode = {mode!r}")
     if sh.mode == "rate":
         return
-    if r.engine != "native":
-        raise ConfigError(f"shear.mode = {sh.mode!r} is not allowed with run.engine = {r.engine!r}: stress "
-                          "control and oscillatory shear exist in the native engine only")
     if sh.mode == "stress" and config.model.friction and config.model.contact_stiffness == 0:
         raise ConfigError("model.contact_stiffness = 0 is not allowed with friction under shear.mode = 'stress': "
                           "the paper's k = 1e4 * rate has no fixed rate to use; give the stiffness explicitly")
@@ -205,9 +203,10 @@ def check_modes(config) -> None:
     if not sh.cycles and not r.steps:
         raise ConfigError("shear.cycles = 0 is not allowed with run.steps = 0 under shear.mode = 'oscillatory': "
                           "give the number of cycles (or run.steps)")
-    if r.integrator == "implicit" and r.implicit.adaptive:
-        raise ConfigError("run.implicit.adaptive = true is not allowed with shear.mode = 'oscillatory': whole "
-                          "cycles need a fixed step (run.implicit.adaptive = false)")
+    if adapts_timestep(r):
+        key = f"run.{integrator_capabilities(r).options}.adaptive"
+        raise ConfigError(f"{key} = true is not allowed with shear.mode = 'oscillatory': whole cycles need a fixed "
+                          f"step ({key} = false)")
 
 
 def make_protocol(shear, rate: float | None = None) -> RateControl:

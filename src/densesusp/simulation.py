@@ -33,6 +33,7 @@ from .engines.base import make_engine, strain_reached  # noqa: F401  (strain_rea
 from .io.gsd import TrajectoryWriter, read_state
 from .io.thermo import ThermoWriter
 from .progress import Progress
+from .registry import capabilities
 from .rundir import RunDirectory, with_filename
 from .shear import make_protocol
 from .state import State
@@ -178,7 +179,7 @@ def _run_locked(config, rundir: RunDirectory, from_state, progress: bool, log, a
     engine = make_engine(config)
     observer = RunObserver(out, config, end_step, resume_step, progress, forces, end_strain, start_strain, start_step)
     observer.begin(state)
-    with _stop_on_signals(observer, stoppable=config.run.engine == "native") as caught:
+    with _stop_on_signals(observer, stoppable=capabilities(config.run.engine).stoppable) as caught:
         try:
             if end_step is None:
                 engine.run(state, 0, observer, end_strain=end_strain)

@@ -42,6 +42,7 @@ import numpy as np
 
 from .config import RunConfig
 from .errors import ConfigError
+from .registry import capabilities
 
 logger = logging.getLogger("densesusp")
 
@@ -165,10 +166,11 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
     if not isinstance(parallel, int) or isinstance(parallel, bool) or parallel < 0:
         raise ConfigError(f"--parallel / sweep.parallel = {parallel!r} is not allowed: an integer >= 0 "
                           "(0: one point per core)")
-    if config.run.engine == "lammps":
+    engine = capabilities(config.run.engine)
+    if engine.ranks:
         parallel = parallel or 1  # MPI ranks inside each point
     workers = parallel or (os.cpu_count() or 1)
-    threads = max(1, (os.cpu_count() or 1) // workers) if config.run.engine == "native" else 1
+    threads = max(1, (os.cpu_count() or 1) // workers) if engine.threads else 1
     points = sweep_points(config, threads)  # every point validated before anything is written or prepared
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -9,21 +9,16 @@ are on absolute step numbers, so a resumed run samples the same steps. ``observe
 carries what a checkpoint saved (``extra``), so an engine can resume bit for bit; ``observer.wants_frames = False``
 (optional) says it keeps no frames, so an engine need not compute their per-particle stress.
 
-Engines are found by ``run.engine`` in :data:`REGISTRY` (name → "module:class", imported when first made, so an
-optional engine costs nothing until used); :func:`register` adds one.
+Engines are found by ``run.engine`` in :mod:`densesusp.registry` (name → "module:class" with the capabilities the
+engine declares, imported when first made, so an optional engine costs nothing until used);
+:func:`densesusp.registry.register_engine` adds one (:func:`register` here is its short form).
 """
 
 from __future__ import annotations
 
-import importlib
 from typing import Protocol, runtime_checkable
 
-from ..errors import ConfigError
-
-REGISTRY: dict[str, str] = {
-    "native": "densesusp.engines.native:NativeEngine",
-    "lammps": "densesusp.engines.lammps:LammpsEngine",
-}
+from .. import registry
 
 
 @runtime_checkable
@@ -68,17 +63,14 @@ class QuietObserver:
         pass
 
 
-def register(name: str, target: str) -> None:
+def register(name: str, target: str, capabilities: registry.EngineCapabilities | None = None) -> None:
     """Make ``run.engine = name`` build ``target`` ("package.module:Class", called as ``Class(config, **kw)``)."""
-    REGISTRY[name] = target
+    registry.register_engine(name, target, capabilities)
 
 
 def make_engine(config, **kwargs) -> Engine:
-    name = config.run.engine
-    if name not in REGISTRY:
-        raise ConfigError(f"run.engine = {name!r} is not allowed: one of {tuple(REGISTRY)}")
-    module, cls = REGISTRY[name].split(":")
-    return getattr(importlib.import_module(module), cls)(config, **kwargs)
+    """The engine ``run.engine`` names, built from the registry (a ConfigError for an unknown one)."""
+    return registry.engine_entry(config.run.engine).load()(config, **kwargs)
 
 
 def strain_reached(strain: float, end_strain: float) -> bool:

@@ -1,8 +1,9 @@
 """The native engine: advances a :class:`State` under a :class:`RunConfig` with numba kernels.
 
 Three parts, each with one job: a :class:`~.forces.compute.ForceComputation` (neighbour list, pair pass, one-body
-pass, contact history: forces, torques and virials at a state), an integrator over it (``run.integrator``:
-:class:`~.integrators.VelocityVerlet` or :class:`~.implicit.ImplicitPairDrag`), and the run loop here, which hands
+pass, contact history: forces, torques and virials at a state), an integrator over it (``run.integrator``, found
+in :mod:`densesusp.registry`: :class:`~.integrators.VelocityVerlet`, :class:`~.implicit.ImplicitPairDrag` or a
+plug-in's, each an :class:`~.integrators.Integrator`), and the run loop here, which hands
 samples, frames and checkpoints to the observer (the contract of :mod:`densesusp.engines.base`). The strain is
 advanced before the force evaluation, so the forces of step n+1 see the Lees–Edwards offset of step n+1.
 
@@ -28,6 +29,7 @@ import math
 import numba
 import numpy as np
 
+from ... import registry
 from ...config import RunConfig
 from ...errors import SimulationUnstable  # noqa: F401  (re-exported)
 from ...model import ForceSettings
@@ -72,14 +74,9 @@ class NativeEngine:
         self.friction = self.forces.friction
         self.steps_done = 0
         self._order = None  # the spatial order of the run in progress (ordering.Reordering), None unsorted
-        if config.run.integrator == "implicit":  # implicit pair drag, adaptive Δt (implicit.py)
-            from .implicit import ImplicitPairDrag
-
-            self.integrator = ImplicitPairDrag(self.forces, config.run.implicit, dt)
-        else:
-            from .integrators import VelocityVerlet
-
-            self.integrator = VelocityVerlet(self.forces, dt, timestep_key)
+        # run.integrator from the registry (densesusp.registry; built in: "verlet", "implicit")
+        integrator = registry.integrator_entry(self.name, config.run.integrator).load()
+        self.integrator = integrator(self.forces, config.run, dt, timestep_key)
 
     # ------------------------------------------------------------------ what the force evaluation holds
     settings = property(lambda self: self.forces.settings)

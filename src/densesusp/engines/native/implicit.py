@@ -66,7 +66,6 @@ STREAM_DRIFT = np.uint64(0x13579BDF)
 RFD_DELTA = 1e-5  # d: the random-finite-difference step of the drift term
 # A⁻¹W for the drift need not be as accurate as the step's solve (docs/implicit.md, "The drift correction")
 RFD_CG_LOOSER, RFD_CG_TOLERANCE = 100.0, 1e-2
-DRIFTS = ("none", "rfd", "midpoint")
 
 
 @njit(parallel=True, cache=True)
@@ -160,7 +159,8 @@ class ImplicitPairDrag:
 
     name = "implicit"
 
-    def __init__(self, forces, options, dt: float):
+    def __init__(self, forces, run, dt: float, timestep_key: str = "run.timestep"):
+        options = run.implicit
         self.forces = forces
         self.resistance = ResistanceOperator(forces, options.cg_tolerance, options.cg_max_iterations,
                                              options.cg_preconditioner == "block_sgs")

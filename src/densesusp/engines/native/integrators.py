@@ -1,9 +1,11 @@
 """The native engine's integrators: velocity Verlet, and the shared drift that starts every step.
 
-Both integrators see the engine only through a :class:`~.forces.compute.ForceComputation` (``forces``): its
-``compute``, ``force``/``torque``, ``dt``/``rate``/``kT``, the Verlet list and the contact history. Each has
-``start(state, saved)`` (what a checkpoint saved, or None), ``step(state, want_virial, want_particle)``,
-``next_timestep()``, ``saved()`` (what a checkpoint must keep) and ``thermo()`` (its thermo columns).
+An integrator (:class:`Integrator`; registered by name in :mod:`densesusp.registry`, built as
+``Class(forces, run, dt, timestep_key)``) sees the engine only through a
+:class:`~.forces.compute.ForceComputation` (``forces``): its ``compute``, ``force``/``torque``,
+``dt``/``rate``/``kT``, the Verlet list and the contact history. It has ``start(state, saved)`` (what a checkpoint
+saved, or None), ``step(state, want_virial, want_particle)``, ``next_timestep()``, ``saved()`` (what a checkpoint
+must keep) and ``thermo()`` (its thermo columns).
 
 Every step begins with :func:`drift`: the rate and strain of the step from the shear protocol
 (:func:`advance_flow`: strain += γ̇ Δt at a constant rate); half kick by the given force (velocity Verlet: F^n; the
@@ -15,6 +17,8 @@ at (x^{n+1}, v^{n+½}, ω^{n+½}), second half kick by F^{n+1}.
 """
 
 from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
 
 from ...model import INERTIA, MASS
 from .integrate import kick, kick_drift
@@ -47,10 +51,27 @@ def drift(state, forces, force, torque, dt: float, advice) -> None:
     forces.rebuild_if_needed(state, total_disp)
 
 
+@runtime_checkable
+class Integrator(Protocol):
+    """What the native engine's run loop asks of an integrator (module docstring)."""
+
+    name: str
+
+    def start(self, state, saved: dict | None) -> None: ...
+
+    def step(self, state, want_virial: bool = False, want_particle: bool = False) -> None: ...
+
+    def next_timestep(self) -> float: ...
+
+    def saved(self) -> dict: ...
+
+    def thermo(self) -> dict: ...
+
+
 class VelocityVerlet:
     name = "verlet"
 
-    def __init__(self, forces, dt: float, timestep_key: str = "run.timestep"):
+    def __init__(self, forces, run, dt: float, timestep_key: str = "run.timestep"):
         self.forces = forces
         self.dt = dt
         self.timestep_key = timestep_key  # the key that set dt, named in the blow-up advice
