@@ -103,7 +103,7 @@ def run_window(state, integrator, strain, threads, rate=10.0, sample_every=10, f
     return {"integrator": integrator, "steps": k, "wall": wall, "strain_per_s": (st.strain - s0) / wall,
             "dt": float(np.mean(dts)), "cg": float(np.mean(its)) if its else float("nan"),
             "eta": float(np.mean(eta)), "eta_sd": _block_error(eta), "us_per_step": 1e6 * wall / k,
-            "force_time": eng.force_time, "dt_last": implicit_of(eng).dt if implicit_of(eng) is not None else eng.dt}
+            "force_time": eng.forces.force_time, "dt_last": implicit_of(eng).dt if implicit_of(eng) is not None else eng.dt}
 
 
 def lammps_window(state, strain, rate, friction, verlet_dt, sample_every=10):

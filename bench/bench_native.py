@@ -47,7 +47,7 @@ def cost(n, threads, steps, prepared=None):
         eng.step(st, want_virial=(k % 10 == 0))
     wall = time.perf_counter() - t0
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    return wall / steps / n * 1e6, eng.verlet.n_pairs / n
+    return wall / steps / n * 1e6, eng.forces.verlet.n_pairs / n
 
 
 def stable_timestep(rate, prepared, dts, strain=0.4):

@@ -58,7 +58,7 @@ def main(argv=None):
             eng.step(st)
         t_step, _ = timed(eng.step, st, repeat=a.steps)
         f = eng.forces
-        t_force, _ = timed(f.compute, st, st.step, repeat=a.steps)
+        t_force, _ = timed(lambda: f.compute(st, st.step, rate=eng.rate, dt=eng.dt), repeat=a.steps)
         t_build, _ = timed(f.rebuild, st, repeat=2)
         print(f"[{integ}] step {t_step * 1e3:.1f} ms ({t_step / n * 1e6:.2f} us/particle-step); "
               f"force evaluation {t_force * 1e3:.1f} ms; list rebuild {t_build * 1e3:.1f} ms; "
@@ -75,7 +75,7 @@ def main(argv=None):
         t_solve, (it, r) = timed(res.solve, rhs, x)
         y = np.zeros((n, 6))
         t_mv, _ = timed(res.apply, rhs, y, repeat=10)
-        t_drift, _ = timed(drift, st, f, eng.integrator.zero3, eng.integrator.zero3b, 1e-12, lambda: "")
+        t_drift, _ = timed(drift, st, f, eng.shear, eng.integrator.zero3, eng.integrator.zero3b, 1e-12, lambda: "")
         print(f"[implicit] table {t_prep * 1e3:.1f} ms ({res.n_lubricated / n:.2f} lubricated pairs/particle); "
               f"blocks+solve {t_first * 1e3:.1f} ms; solve {t_solve * 1e3:.1f} ms for {it} iterations "
               f"({t_solve / max(it, 1) * 1e3:.1f} ms each); matvec {t_mv * 1e3:.1f} ms; drift {t_drift * 1e3:.1f} ms")

@@ -118,7 +118,7 @@ def lagged_native_run(cfg, st: State, settings, n_steps: int):
     rate, dt = eng.rate, eng.dt
     for _ in range(n_steps):
         box = st.box
-        kick_drift(st.positions, st.velocities, st.omegas, eng.force, eng.torque, eng.disp, dt, 1 / MASS,
+        kick_drift(st.positions, st.velocities, st.omegas, eng.force, eng.torque, eng.forces.disp, dt, 1 / MASS,
                    1 / INERTIA, box.lx, box.ly, box.lz, box.shift, rate)
         st.step += 1
         st.time += dt

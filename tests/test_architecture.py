@@ -112,3 +112,69 @@ def test_no_private_attribute_read_from_another_module():
     found = [hit for p in PACKAGE.rglob("*.py") for hit in private_reads(p)
              if f"{hit.split(':')[0]} {hit.split()[-1]}" not in KNOWN_PRIVATE_READS]
     assert not found, found
+
+
+FORCE_OWNER = PACKAGE / "engines" / "native" / "forces" / "compute.py"
+
+
+def _is_forces(node, aliases) -> bool:
+    """``forces``, ``<anything>.forces`` or a name bound to one of them."""
+    return ((isinstance(node, ast.Name) and (node.id == "forces" or node.id in aliases))
+            or (isinstance(node, ast.Attribute) and node.attr == "forces"))
+
+
+def _pairs(target, value):
+    """(target, value) of an assignment, tuple unpacking ``a, b = x, y`` split."""
+    if isinstance(target, ast.Tuple) and isinstance(value, ast.Tuple) and len(target.elts) == len(value.elts):
+        for t, v in zip(target.elts, value.elts):
+            yield from _pairs(t, v)
+    else:
+        yield target, value
+
+
+def force_writes(source: str, label: str = "") -> list[str]:
+    """Writes into a force object (``ForceComputation``) from code outside its module: ``X.field = ...``,
+    ``X.field[...] = ...``, ``X.field += ...`` and ``setattr(X, ...)``, X being ``forces``, ``<obj>.forces`` or a
+    name bound to one (``f = self.forces``)."""
+    tree = ast.parse(source)
+    aliases: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign):
+            for target in node.targets:
+                for t, v in _pairs(target, node.value):
+                    if isinstance(t, ast.Name) and _is_forces(v, set()):
+                        aliases.add(t.id)
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign):
+            targets = [t for target in node.targets for t, _ in _pairs(target, node.value)]
+        elif isinstance(node, (ast.AugAssign, ast.AnnAssign)):
+            targets = [node.target]
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("setattr", "delattr")
+              and node.args and _is_forces(node.args[0], aliases)):
+            out.append(f"{label}:{node.lineno} {node.func.id}")
+            continue
+        else:
+            continue
+        for t in targets:
+            base = t
+            while isinstance(base, ast.Subscript):
+                base = base.value
+            if isinstance(base, ast.Attribute) and _is_forces(base.value, aliases):
+                out.append(f"{label}:{node.lineno} .{base.attr}")
+    return out
+
+
+def test_the_checker_sees_writes_into_a_force_object():
+    bad = ("def step(self):\n    f = self.forces\n    f.rate = 0.0\n    f.last_virial[0] += 1\n"
+           "    self.forces.dt = 1e-4\n    g, dt = self.forces, 1.0\n    g.tags = None\n    setattr(f, 'kT', 1)\n")
+    assert [hit.split()[-1] for hit in force_writes(bad)] == [".rate", ".last_virial", ".dt", ".tags", "setattr"]
+    assert force_writes("def step(self):\n    self.forces = forces\n    f = self.forces\n    f.compute(s, 1)\n") == []
+
+
+def test_no_module_outside_the_force_computation_writes_its_fields():
+    """The integrators and the engine pass rate, Δt and velocities to ``ForceComputation.compute`` and get a
+    ``ForceResult``; nothing else sets a field of the force object (engines/native/forces/compute.py)."""
+    found = [hit for p in PACKAGE.rglob("*.py") if p != FORCE_OWNER
+             for hit in force_writes(p.read_text(), str(p.relative_to(SRC)))]
+    assert not found, found

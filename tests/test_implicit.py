@@ -36,7 +36,7 @@ def test_resistance_action_is_minus_the_lubrication_and_drag_forces(dense):
     """R U = −(F_lub + F_drag)(U) of forces/pair.py + drag.py at kT = 0, no repulsion, γ̇ = 0 (no affine terms)."""
     st, eng = dense
     imp = eng.integrator.resistance
-    assert imp.pres[: eng.verlet.n_pairs, 0].astype(bool).sum() > 3 * st.n  # dense: many lubricated pairs
+    assert imp.pres[: eng.forces.verlet.n_pairs, 0].astype(bool).sum() > 3 * st.n  # dense: many lubricated pairs
     eng.compute_forces(st, st.step)
     u = np.hstack([st.velocities, st.omegas])
     ru = imp.apply(u, inertia=False)
@@ -106,7 +106,7 @@ def test_block_jacobi_inverts_the_diagonal_blocks(small):
     dt_, dr_ = imp.coefficients(dt)
     from densesusp.engines.native.resistance_kernels import block_jacobi
 
-    block_jacobi(eng.verlet.row_start, eng.verlet.neighbors, imp.pn, imp.pres, 0.5, dt_, dr_, imp.blk_buf,
+    block_jacobi(eng.forces.verlet.row_start, eng.forces.verlet.neighbors, imp.pn, imp.pres, 0.5, dt_, dr_, imp.blk_buf,
                  imp.inv_blocks, imp.blocks)
     a = r + np.diag(np.tile([MASS / dt] * 3 + [INERTIA / dt] * 3, st.n))
     for i in (0, 17, 55, 107):

@@ -70,15 +70,12 @@ def test_brownian_pair_virial_has_zero_mean_under_shear(small_prepared):
 
 def test_without_pair_noise_the_suspension_is_too_cold(small_prepared):
     """The pair Brownian forces are needed: with them off the lubrication drains kT (the FDT test can fail)."""
-    from densesusp.engines.native.forces import pair as pairmod
 
     cfg = base_config(system__n_particles=500, shear__rate=0.0, run__steps=1, run__timestep=1e-4)
     st = small_prepared.copy()
     eng = NativeEngine(cfg, threads=2)
     eng.start(st)
-    eng.params[pairmod.P_BROWN] = 0.0
-    orig = eng.forces.update_parameters
-    eng.forces.update_parameters = lambda: (orig(), eng.params.__setitem__(pairmod.P_BROWN, 0.0))
+    eng.forces.pair_noise = False  # the one-body noise stays
     temps = []
     for k in range(6000):
         eng.step(st)
@@ -174,4 +171,4 @@ def test_verlet_list_stays_complete_under_shear(small_prepared):
             np.testing.assert_allclose(eng.force, fresh.force, rtol=0, atol=1e-12 * np.abs(fresh.force).max())
             np.testing.assert_allclose(eng.torque, fresh.torque, rtol=0, atol=1e-12 * np.abs(fresh.torque).max())
             eng.force[:], eng.torque[:] = saved
-    assert 3 <= eng.verlet.builds < 1200 // 10  # it does rebuild, and not every few steps
+    assert 3 <= eng.forces.verlet.builds < 1200 // 10  # it does rebuild, and not every few steps

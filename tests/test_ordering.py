@@ -85,7 +85,7 @@ def test_forces_of_a_permuted_state_are_the_same_to_round_off(friction):
     work = order.working_copy(st.copy())
     eng = NativeEngine(cfg, threads=1)
     eng.start(work)
-    eng.forces.tags = order.tags  # row i is particle tags[i] (what NativeEngine.run sets on its working copy)
+    eng.forces.allocate(N, order.tags)  # row i is particle tags[i] (what NativeEngine.run sets on its working copy)
     eng.compute_forces(work, 7, want_virial=True, want_particle=True)
     scale = np.abs(ref.force).max()
     np.testing.assert_allclose(order.to_ids(eng.force), ref.force, rtol=0, atol=1e-12 * scale)

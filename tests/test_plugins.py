@@ -70,7 +70,8 @@ register_engine("free_draining", FreeDraining, EngineCapabilities(integrators=("
 '''
 
 EULER = '''
-"""A toy integrator for the native engine: symplectic Euler, v += Δt F/m then x += Δt v, forces at the new x."""
+"""A toy integrator for the native engine: symplectic Euler, v += Δt F/m then x += Δt v (the shared drift with
+twice its half kick), forces at the new x."""
 from densesusp.engines.native.integrators import drift
 from densesusp.registry import register_integrator
 
@@ -79,17 +80,18 @@ class Euler:
     name = "euler"
     steps_taken = 0
 
-    def __init__(self, forces, run, dt, timestep_key="run.timestep"):
-        self.forces, self.dt = forces, dt
+    def __init__(self, forces, shear, run, dt, timestep_key="run.timestep"):
+        self.forces, self.shear, self.dt, self.timestep = forces, shear, dt, dt
 
-    def start(self, state, saved):
-        self.forces.dt = self.dt
+    def start(self, state, saved, forces):
+        self.last = forces  # F^n
 
     def step(self, state, want_virial=False, want_particle=False):
-        f = self.forces
-        drift(state, f, 2.0 * f.force, 2.0 * f.torque, self.dt, lambda: "lower run.timestep")  # a full kick
-        f.compute(state, state.step, want_virial, want_particle)
+        f, last, dt = self.forces, self.last, self.dt
+        rate = drift(state, f, self.shear, 2.0 * last.force, 2.0 * last.torque, dt, lambda: "lower run.timestep")
+        self.last = f.compute(state, state.step, rate=rate, dt=dt, virial=want_virial, particle=want_particle)
         Euler.steps_taken += 1
+        return self.last
 
     def next_timestep(self):
         return self.dt

@@ -38,14 +38,17 @@ class ForceLaw:
     name: str  # the column suffix in thermo.csv and the GSD per-particle stress
     switch: str  # the ForceSettings field that turns it on
     parameters: tuple[str, ...]  # the ModelConfig fields it reads
+    numbers: tuple[str, ...] = ()  # the entries of law_parameters its native kernel reads (forces/pair.py packs them)
 
 
 FORCE_LAWS = (
-    ForceLaw("lubrication", "lubrication", ("solvent_viscosity", "lubrication_inner_gap", "lubrication_outer_gap")),
-    ForceLaw("brownian", "brownian", ("kT",)),
-    ForceLaw("repulsion", "repulsion", ("yukawa_A", "yukawa_kappa", "yukawa_cutoff")),
-    ForceLaw("contact", "repulsion", ("contact_stiffness",)),
-    ForceLaw("friction", "repulsion", ("friction_coefficient",)),
+    ForceLaw("lubrication", "lubrication", ("solvent_viscosity", "lubrication_inner_gap", "lubrication_outer_gap"),
+             ("eta0", "xi_in", "r_lub")),
+    ForceLaw("brownian", "brownian", ("kT",), ("kT",)),
+    ForceLaw("repulsion", "repulsion", ("yukawa_A", "yukawa_kappa", "yukawa_cutoff"),
+             ("yukawa_A", "yukawa_kappa", "r_yukawa")),
+    ForceLaw("contact", "repulsion", ("contact_stiffness",), ("k",)),
+    ForceLaw("friction", "repulsion", ("friction_coefficient",), ("mu",)),
 )
 FORCE_LAW_NAMES = tuple(law.name for law in FORCE_LAWS)
 N_FORCE_LAWS = len(FORCE_LAWS)
@@ -79,7 +82,7 @@ def law_parameters(config) -> dict[str, float]:
     """The force laws' parameters in model units (d = m = kT_ref = 1), from a :class:`RunConfig`."""
     m = config.model
     return {"radius": RADIUS, "eta0": m.solvent_viscosity, "h_in": m.lubrication_inner_gap,
-            "r_lub": 2 * RADIUS + m.lubrication_outer_gap, "yukawa_A": m.yukawa_A, "yukawa_kappa": m.yukawa_kappa,
+            "xi_in": m.lubrication_inner_gap / RADIUS, "kT": m.kT, "r_lub": 2 * RADIUS + m.lubrication_outer_gap, "yukawa_A": m.yukawa_A, "yukawa_kappa": m.yukawa_kappa,
             "r_yukawa": m.yukawa_cutoff, "k": config.contact_stiffness, "mu": m.friction_coefficient}
 
 

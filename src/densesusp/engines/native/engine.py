@@ -37,7 +37,7 @@ from ...shear import make_protocol
 from ...state import State
 from ..base import strain_reached
 from ..observables import measure, particle_stress, shear_stress
-from .forces.compute import ForceComputation
+from .forces.compute import ForceComputation, ForceResult
 from .ordering import Reordering, contacts_to_ids
 from .stability import stable_timestep_estimate
 
@@ -68,38 +68,42 @@ class NativeEngine:
         timestep_key = "run.timestep" if timestep is None else "prepare.timestep"  # only prepare passes its own
         # the rheometer (shear.py): the rate and strain of each step; a given ``rate`` is a constant one (prepare)
         shear = make_protocol(config.shear, rate)
-        self.forces = ForceComputation(config, settings, m.kT if kT is None else kT, shear.rate, dt)
-        self.forces.shear = shear
+        self.forces = ForceComputation(config, settings, m.kT if kT is None else kT)
         self.shear = shear
+        self.rate = shear.rate  # the rate of the last step (= state.shear_rate while running)
         self.friction = self.forces.friction
         self.steps_done = 0
+        self.last = None  # the ForceResult of the last evaluation (the integrator's, with its virial bookkeeping)
+        self.last_virial = None  # the last per-law virial (laws, 3, 3) and per-particle virial an evaluation had
+        self.last_particle_virial = None
         self._order = None  # the spatial order of the run in progress (ordering.Reordering), None unsorted
         # run.integrator from the registry (densesusp.registry; built in: "verlet", "implicit")
         integrator = registry.integrator_entry(self.name, config.run.integrator).load()
-        self.integrator = integrator(self.forces, config.run, dt, timestep_key)
+        self.integrator = integrator(self.forces, shear, config.run, dt, timestep_key)
 
-    # ------------------------------------------------------------------ what the force evaluation holds
-    settings = property(lambda self: self.forces.settings)
-    verlet = property(lambda self: self.forces.verlet)
-    force = property(lambda self: self.forces.force)
-    torque = property(lambda self: self.forces.torque)
-    disp = property(lambda self: self.forces.disp)
-    params = property(lambda self: self.forces.params)
-    last_virial = property(lambda self: self.forces.last_virial)
-    last_particle_virial = property(lambda self: self.forces.last_particle_virial)
-    force_time = property(lambda self: self.forces.force_time)
-    kT = property(lambda self: self.forces.kT)
-    rate = property(lambda self: self.forces.rate)
+    # ------------------------------------------------------------------ the last evaluation
+    force = property(lambda self: self.last.force)
+    torque = property(lambda self: self.last.torque)
 
     @property
     def dt(self) -> float:
         """The Δt of the last (or, before the first step, the next) step."""
-        return self.forces.dt
+        return self.integrator.timestep
+
+    def _record(self, result: ForceResult) -> ForceResult:
+        self.last = result
+        if result.virial is not None:
+            self.last_virial = result.virial
+        if result.particle_virial is not None:
+            self.last_particle_virial = result.particle_virial
+        return result
 
     def compute_forces(self, state: State, step: int, want_virial: bool = False, want_particle: bool = False,
-                       update_history: bool = True) -> None:
-        """Forces and torques at the state with the Brownian draw of ``step`` (:meth:`ForceComputation.compute`)."""
-        self.forces.compute(state, step, want_virial, want_particle, update_history)
+                       update_history: bool = True) -> ForceResult:
+        """Forces and torques at the state with the Brownian draw of ``step`` at the engine's rate and Δt
+        (:meth:`ForceComputation.compute`)."""
+        return self._record(self.forces.compute(state, step, rate=self.rate, dt=self.dt, virial=want_virial,
+                                                particle=want_particle, update_history=update_history))
 
     def rebuild(self, state: State) -> None:
         self.forces.rebuild(state)
@@ -119,8 +123,7 @@ class NativeEngine:
         """Prepare to step from ``state``: restore the forces of a checkpoint, or evaluate them at ``state.step``.
         The rows are the particles (no spatial order: that is :meth:`run`'s working copy)."""
         self._order = None
-        self.forces.allocate(state.n)
-        self.forces.tags = np.arange(state.n, dtype=np.int64)
+        self.forces.allocate(state.n, np.arange(state.n, dtype=np.int64))
         self._start(state, saved)
 
     def _start(self, state: State, saved: dict | None) -> None:
@@ -130,22 +133,22 @@ class NativeEngine:
             self.shear.load_state_dict({k[len("shear_"):]: v for k, v in saved.items() if k.startswith("shear_")})
             # the velocities were advanced under the state's rate; a controller's newer rate is imposed by the first
             # step, as in the uninterrupted run
-            f.rate = state.shear_rate
+            self.rate = state.shear_rate
         else:
             self.shear.begin(state.time, state.strain)
-            f.rate = self.shear.rate
-        state.shear_rate = f.rate
+            self.rate = self.shear.rate
+        state.shear_rate = self.rate
         if saved is not None and "force" in saved and saved["force"].shape == (state.n, 3):
-            f.force[:] = saved["force"]
-            f.torque[:] = saved["torque"]
+            initial = self._record(ForceResult(saved["force"].copy(), saved["torque"].copy()))
         else:
             # the state's springs already hold the increment of its step (LAMMPS: no update at a run's first call)
-            f.compute(state, state.step, update_history=False)
-        self.integrator.start(state, saved)
+            initial = self.compute_forces(state, state.step, update_history=False)
+        self.integrator.start(state, saved, initial)
 
     def step(self, state: State, want_virial: bool = False, want_particle: bool = False) -> None:
         """One step of the integrator (velocity Verlet needs the forces of the previous evaluation)."""
-        self.integrator.step(state, want_virial, want_particle)
+        self._record(self.integrator.step(state, want_virial, want_particle))
+        self.rate = state.shear_rate  # the protocol's rate of this step (integrators.advance_flow)
         self.steps_done += 1
 
     def next_timestep(self) -> float:
@@ -211,7 +214,7 @@ class NativeEngine:
                     if sorting:  # re-sort from the checkpoint, as a run resumed from it does
                         work = self._begin(state, saved, True)
                     else:
-                        self.verlet.invalidate()
+                        self.forces.verlet.invalidate()
             self.store_contacts(work)
         finally:
             self._publish(work, state)
@@ -222,10 +225,8 @@ class NativeEngine:
         if not sorting:
             self.start(state, saved)
             return state
-        f = self.forces
-        f.allocate(state.n)  # before the tags: a first allocation resets them
         self._order = order = Reordering.of(state)
-        f.tags = order.tags
+        self.forces.allocate(state.n, order.tags)
         work = order.working_copy(state)
         if saved is not None:
             saved = {k: (v[order.tags] if _per_particle(v, state.n) else v) for k, v in saved.items()}

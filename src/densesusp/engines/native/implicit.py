@@ -55,6 +55,7 @@ import numpy as np
 from numba import njit, prange
 
 from ...model import F_BROWN, F_LUB, INERTIA, MASS, RADIUS
+from .forces.compute import ForceResult
 from .forces.lubrication import lubrication_pair
 from .integrators import drift
 from .resistance import ResistanceOperator
@@ -159,11 +160,13 @@ class ImplicitPairDrag:
 
     name = "implicit"
 
-    def __init__(self, forces, run, dt: float, timestep_key: str = "run.timestep"):
+    def __init__(self, forces, shear, run, dt: float, timestep_key: str = "run.timestep"):
         options = run.implicit
         self.forces = forces
+        self.shear = shear
+        self.rate = shear.rate  # the rate of the current step (integrators.drift)
         self.resistance = ResistanceOperator(forces, options.cg_tolerance, options.cg_max_iterations,
-                                             options.cg_preconditioner == "block_sgs")
+                                             options.cg_preconditioner == "block_sgs", dt)
         self.adaptive = options.adaptive
         self.dt_min = options.dt_min
         self.dt_max = options.dt_max
@@ -171,7 +174,7 @@ class ImplicitPairDrag:
         self.gap_floor = options.adapt_gap_floor
         self.exact_kT = options.exact_kT
         self.drift = options.drift
-        self.dt = dt
+        self.dt = self.timestep = dt  # the next step's Δt; the last step's
         self.cg_iterations = 0
         self.cg_residual = 0.0
         self.total_iterations = 0
@@ -192,7 +195,7 @@ class ImplicitPairDrag:
     def prepare(self, state) -> None:
         """Neighbour list (if needed) and the pair table at the state's positions."""
         self._allocate(state.n)
-        self.resistance.prepare(state)
+        self.resistance.prepare(state, self.timestep)
 
     @property
     def drift_on(self) -> bool:
@@ -204,19 +207,18 @@ class ImplicitPairDrag:
         return min(RFD_CG_LOOSER * self.resistance.tolerance, RFD_CG_TOLERANCE)
 
     # ------------------------------------------------------------------ stepping
-    def step(self, state, want_virial: bool = False, want_particle: bool = False) -> None:
+    def step(self, state, want_virial: bool = False, want_particle: bool = False) -> ForceResult:
         f = self.forces
-        dt = self.dt
-        f.dt = dt
+        dt = self.timestep = self.dt
         self._allocate(state.n)
-        drift(state, f, self.zero3, self.zero3b, dt, self.unstable_advice)
+        self.rate = rate = drift(state, f, self.shear, self.zero3, self.zero3b, dt, self.unstable_advice)
         self.prepare(state)
         exact = self.exact_kT and f.kT > 0 and f.settings.brownian
         # F(x^{n+1}, U^n): the contact springs advance by the slip of U^n, the velocities of this drift
-        f.compute(state, state.step)
+        result = f.compute(state, state.step, rate=rate, dt=dt)
         du, rhs = self.du, self.rhs
-        rhs[:, :3] = f.force
-        rhs[:, 3:] = f.torque
+        rhs[:, :3] = result.force
+        rhs[:, 3:] = result.torque
         if exact:
             thermal_velocities(state.seed, state.step, f.tags, math.sqrt(f.kT / MASS), math.sqrt(f.kT / INERTIA),
                                self.w)
@@ -235,18 +237,20 @@ class ImplicitPairDrag:
         self.cg_iterations, self.cg_residual = it, res
         self.total_iterations += it
         self.solves += 1
-        if want_virial:
-            f.compute(state, state.step, True, want_particle, update_history=False)
+        if want_virial:  # the virial of the forces the step applied, with the parts the evaluation does not see
+            result = f.compute(state, state.step, rate=rate, dt=dt, virial=True, particle=want_particle,
+                               update_history=False)
             if exact:
-                self._exact_kT_virial(state, want_particle)
+                result = self._exact_kT_virial(state, result, want_particle)
             if rfd:
-                self._add_drift_virial(state, want_particle)
+                self._add_drift_virial(state, result, want_particle)
             if midpoint:
-                self._add_midpoint_virial(state, want_particle)
+                self._add_midpoint_virial(state, result, want_particle)
         if self.adaptive:
             self.u[:, :3] = state.velocities
             self.u[:, 3:] = state.omegas
             self.dt = self.next_dt(state)
+        return result
 
     def drift_force(self, state, directions: np.ndarray | None = None) -> np.ndarray:
         """F_d = −kT E_W[(∂_W R) A⁻¹ W] by a random finite difference (module docstring):
@@ -275,7 +279,7 @@ class ImplicitPairDrag:
         """The Fixman midpoint step (module docstring): predictor, the table at x*, corrector from U^n + ΔU_p.
         Leaves U^{n+1} in the state and in ``u``; returns the corrector's (iterations, residual)."""
         res = self.resistance
-        rate = self.forces.rate
+        rate = self.rate
         du, rhs, u = self.du, self.rhs, self.u
         res.solve(rhs, du, tolerance=self._drift_tolerance())
         u[:, :3] = state.velocities
@@ -298,64 +302,55 @@ class ImplicitPairDrag:
         return it, r
 
     # ------------------------------------------------------------------ virial bookkeeping
-    def _add_midpoint_virial(self, state, want_particle):
+    def _add_midpoint_virial(self, state, result, want_particle):
         """Book the lubrication law at x* minus that at x, at U^{n+1} — the part of the applied lubrication force
         that the force evaluation at x (on sample steps) does not see — under lubrication."""
         self.u[:, :3] = state.velocities
         self.u[:, 3:] = state.omegas
         res = self.resistance
-        rate = self.forces.rate
-        self._book_lubrication_difference(state, self.u, 0, res.cn, res.cres, rate, rate * state.box.lz, 1.0,
+        rate = self.rate
+        self._book_lubrication_difference(state, result, self.u, 0, res.cn, res.cres, rate, rate * state.box.lz, 1.0,
                                           want_particle)
 
-    def _add_drift_virial(self, state, want_particle):
+    def _add_drift_virial(self, state, result, want_particle):
         """Book the drift force's pair virial under lubrication: it is the mean force of the Brownian motion against
         the configuration dependence of the lubrication resistance, and it is not zero-mean, so keeping it out of
         the Brownian law leaves that law zero-mean (``viscosity_nonbrownian`` stays unbiased)."""
         res = self.resistance
-        self._book_lubrication_difference(state, self.v_rfd, 0, res.dn[1], res.dres[1], 0.0, 0.0,
+        self._book_lubrication_difference(state, result, self.v_rfd, 0, res.dn[1], res.dres[1], 0.0, 0.0,
                                           self.forces.kT / RFD_DELTA, want_particle)
 
-    def _book_lubrication_difference(self, state, u, table, pn0, res0, rate, vjump, scale, want_particle):
+    def _book_lubrication_difference(self, state, result, u, table, pn0, res0, rate, vjump, scale, want_particle):
         """Add ``scale`` × the pair virial of :func:`lubrication_difference` (displaced table ``table`` minus
-        (pn0, res0)) to the lubrication law of the last virial (and per-particle virial)."""
-        f = self.forces
+        (pn0, res0)) to the lubrication law of the step's virial (and per-particle virial) in ``result``."""
         res = self.resistance
         vir = np.zeros(9)
         part = np.zeros((state.n, 9)) if want_particle else np.zeros((1, 9))
         lubrication_difference(u, res.cstart, res.cj, res.cn, res.ch, res.ck, res.dn[table], res.dres[table],
                                pn0, res0, RADIUS, rate, vjump, True, want_particle, self.f_drift, vir, part)
-        f.last_virial[F_LUB] += scale * vir.reshape(3, 3)
+        result.virial[F_LUB] += scale * vir.reshape(3, 3)
         if want_particle:
-            f.last_particle_virial[:, F_LUB] += scale * part.reshape(state.n, 3, 3)
+            result.particle_virial[:, F_LUB] += scale * part.reshape(state.n, 3, 3)
 
-    def _exact_kT_virial(self, state, want_particle):
-        """Move the virial of the pair part of R w from the lubrication into the Brownian law (module docstring).
+    def _exact_kT_virial(self, state, result, want_particle) -> ForceResult:
+        """``result`` with the virial of the pair part of R w moved from the lubrication into the Brownian law
+        (module docstring).
 
         The lubrication law at velocities w with γ̇ = 0 (no jump, no affine terms) is exactly −R_pair w.
         """
-        f = self.forces
-        vel, omg = state.velocities, state.omegas
-        keep_v = f.last_virial.copy()
-        keep_p = f.last_particle_virial.copy() if want_particle else None
-        rate = f.rate
-        state.velocities = np.ascontiguousarray(self.w[:, :3])
-        state.omegas = np.ascontiguousarray(self.w[:, 3:])
-        f.rate = 0.0
-        try:
-            f.compute(state, state.step, True, want_particle, update_history=False)
-        finally:
-            state.velocities, state.omegas = vel, omg
-            f.rate = rate
-        keep_v[F_BROWN] -= f.last_virial[F_LUB]
-        f.last_virial = keep_v
+        keep_v = result.virial.copy()
+        keep_p = result.particle_virial.copy() if want_particle else None
+        at_w = self.forces.compute(state, state.step, rate=0.0, dt=self.timestep, virial=True, particle=want_particle,
+                                   update_history=False, velocities=np.ascontiguousarray(self.w[:, :3]),
+                                   omegas=np.ascontiguousarray(self.w[:, 3:]))
+        keep_v[F_BROWN] -= at_w.virial[F_LUB]
         if want_particle:
-            keep_p[:, F_BROWN] -= f.last_particle_virial[:, F_LUB]
-            f.last_particle_virial = keep_p
+            keep_p[:, F_BROWN] -= at_w.particle_virial[:, F_LUB]
+        return ForceResult(result.force, result.torque, keep_v, keep_p, result.contacts)
 
     def next_dt(self, state) -> float:
         res = self.resistance
-        rate = self.forces.rate
+        rate = self.rate
         h_floor = self.gap_floor if self.gap_floor > 0 else self.forces.xi_in * RADIUS
         g = displacement_rate(self.u, state.positions, res.cstart, res.cj, res.cn, res.ch, res.ck, res.cres,
                               h_floor, rate, rate * state.box.lz)
@@ -363,10 +358,10 @@ class ImplicitPairDrag:
         return float(min(max(min(GROW * self.dt, target), self.dt_min), self.dt_max))
 
     # ------------------------------------------------------------------ bookkeeping
-    def start(self, state, saved: dict | None) -> None:
+    def start(self, state, saved: dict | None, forces: ForceResult) -> None:
         if saved is not None and "dt" in saved:
             self.dt = float(np.asarray(saved["dt"]))
-        self.forces.dt = self.dt
+        self.timestep = self.dt
 
     def next_timestep(self) -> float:
         return self.dt
@@ -382,4 +377,4 @@ class ImplicitPairDrag:
         return {"dt": np.float64(self.dt)}
 
     def thermo(self) -> dict:
-        return {"dt": self.forces.dt, "cg_iterations": self.cg_iterations, "cg_residual": self.cg_residual}
+        return {"dt": self.timestep, "cg_iterations": self.cg_iterations, "cg_residual": self.cg_residual}

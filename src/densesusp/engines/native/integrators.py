@@ -1,11 +1,12 @@
 """The native engine's integrators: velocity Verlet, and the shared drift that starts every step.
 
 An integrator (:class:`Integrator`; registered by name in :mod:`densesusp.registry`, built as
-``Class(forces, run, dt, timestep_key)``) sees the engine only through a
-:class:`~.forces.compute.ForceComputation` (``forces``): its ``compute``, ``force``/``torque``,
-``dt``/``rate``/``kT``, the Verlet list and the contact history. It has ``start(state, saved)`` (what a checkpoint
-saved, or None), ``step(state, want_virial, want_particle)``, ``next_timestep()``, ``saved()`` (what a checkpoint
-must keep) and ``thermo()`` (its thermo columns).
+``Class(forces, shear, run, dt, timestep_key)``) sees the engine only through a
+:class:`~.forces.compute.ForceComputation` (``forces``: ``compute(state, step, *, rate, dt) -> ForceResult``, the
+Verlet list and the contact history) and the shear protocol (``shear``). It has ``start(state, saved, forces)``
+(what a checkpoint saved, or None, and the forces at the start state), ``step(state, want_virial, want_particle)``
+returning the step's ``ForceResult`` (its virial is what the thermo row books), ``timestep`` (the Δt of the last
+step), ``next_timestep()``, ``saved()`` (what a checkpoint must keep) and ``thermo()`` (its thermo columns).
 
 Every step begins with :func:`drift`: the rate and strain of the step from the shear protocol
 (:func:`advance_flow`: strain += γ̇ Δt at a constant rate); half kick by the given force (velocity Verlet: F^n; the
@@ -21,34 +22,37 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 from ...model import INERTIA, MASS
+from .forces.compute import ForceResult
 from .integrate import kick, kick_drift
 from .stability import diagnose, explicit_advice, step_limit
 
 
-def advance_flow(state, forces, dt: float) -> None:
-    """The shear protocol's rate γ̇ and box strain for the step ahead (``forces.shear``, docs/rheometer.md). A
-    change of rate adds the change of the affine flow to v and ω (``State.impose_shear_rate``), so the peculiar
-    velocities carry over; at a constant rate this is strain += γ̇ Δt and nothing else."""
-    rate, strain = forces.shear.advance(state.time, dt, state.box.strain)
-    if rate != forces.rate:
+def advance_flow(state, shear, dt: float) -> float:
+    """The shear protocol's rate γ̇ and box strain for the step ahead (``shear``, docs/rheometer.md); returns γ̇. A
+    change of rate adds the change of the affine flow to v and ω (``State.impose_shear_rate``, which also sets
+    ``state.shear_rate``), so the peculiar velocities carry over; at a constant rate this is strain += γ̇ Δt and
+    nothing else."""
+    rate, strain = shear.advance(state.time, dt, state.box.strain)
+    if rate != state.shear_rate:
         state.impose_shear_rate(rate)
-        forces.rate = rate
     state.box.strain = strain
+    return state.shear_rate
 
 
-def drift(state, forces, force, torque, dt: float, advice) -> None:
+def drift(state, forces, shear, force, torque, dt: float, advice) -> float:
     """The common start of a step (module docstring); ``force``/``torque`` give the half kick (zeros: none);
-    ``advice()`` is the integrator's remedy, quoted if the step blows up."""
+    ``advice()`` is the integrator's remedy, quoted if the step blows up. Returns the step's rate γ̇."""
     box = state.box
     lz = box.lz
-    advance_flow(state, forces, dt)
+    rate = advance_flow(state, shear, dt)
     step_disp, total_disp = kick_drift(state.positions, state.velocities, state.omegas, force, torque, forces.disp,
-                                       dt, 1.0 / MASS, 1.0 / INERTIA, box.lx, box.ly, lz, box.shift, forces.rate)
+                                       dt, 1.0 / MASS, 1.0 / INERTIA, box.lx, box.ly, lz, box.shift, rate)
     state.step += 1
     state.time += dt
-    if not step_disp < step_limit(forces.rate, lz, dt):
+    if not step_disp < step_limit(rate, lz, dt):
         diagnose(state, forces, step_disp, advice)
     forces.rebuild_if_needed(state, total_disp)
+    return rate
 
 
 @runtime_checkable
@@ -56,10 +60,11 @@ class Integrator(Protocol):
     """What the native engine's run loop asks of an integrator (module docstring)."""
 
     name: str
+    timestep: float  # the Δt of the last step (before the first: of the next)
 
-    def start(self, state, saved: dict | None) -> None: ...
+    def start(self, state, saved: dict | None, forces: ForceResult) -> None: ...
 
-    def step(self, state, want_virial: bool = False, want_particle: bool = False) -> None: ...
+    def step(self, state, want_virial: bool = False, want_particle: bool = False) -> ForceResult: ...
 
     def next_timestep(self) -> float: ...
 
@@ -71,20 +76,23 @@ class Integrator(Protocol):
 class VelocityVerlet:
     name = "verlet"
 
-    def __init__(self, forces, run, dt: float, timestep_key: str = "run.timestep"):
+    def __init__(self, forces, shear, run, dt: float, timestep_key: str = "run.timestep"):
         self.forces = forces
-        self.dt = dt
+        self.shear = shear
+        self.dt = self.timestep = dt
         self.timestep_key = timestep_key  # the key that set dt, named in the blow-up advice
+        self.last = None  # F^n: the forces of the previous evaluation
 
-    def start(self, state, saved: dict | None) -> None:
-        self.forces.dt = self.dt
+    def start(self, state, saved: dict | None, forces: ForceResult) -> None:
+        self.last = forces
 
-    def step(self, state, want_virial: bool = False, want_particle: bool = False) -> None:
-        """One velocity-Verlet step; needs the forces of the previous evaluation in ``forces.force``/``torque``."""
-        f = self.forces
-        drift(state, f, f.force, f.torque, self.dt, self.unstable_advice)
-        f.compute(state, state.step, want_virial, want_particle)
-        kick(state.velocities, state.omegas, f.force, f.torque, self.dt, 1.0 / MASS, 1.0 / INERTIA)
+    def step(self, state, want_virial: bool = False, want_particle: bool = False) -> ForceResult:
+        """One velocity-Verlet step from the forces of the previous evaluation."""
+        f, dt = self.forces, self.dt
+        rate = drift(state, f, self.shear, self.last.force, self.last.torque, dt, self.unstable_advice)
+        self.last = out = f.compute(state, state.step, rate=rate, dt=dt, virial=want_virial, particle=want_particle)
+        kick(state.velocities, state.omegas, out.force, out.torque, dt, 1.0 / MASS, 1.0 / INERTIA)
+        return out
 
     def next_timestep(self) -> float:
         return self.dt

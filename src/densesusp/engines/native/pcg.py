@@ -14,6 +14,7 @@ row order, then the chunk sums in chunk order, so the iterates do not depend on 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -23,6 +24,35 @@ from .resistance_kernels import matvec
 
 SGS_CHUNKS = 1
 REDUCE_CHUNKS = 16
+
+
+class Operator(NamedTuple):
+    """A = diag(diag_t, diag_r) + R_pair over the compact pair table (row i's pairs ``row_start[i]:row_start[i+1]``,
+    partner ``neighbors[q]``, unit vector ``pn[q]``, resistances ``pres[q]``), spheres of radius ``a``; the 6×6
+    diagonal blocks and their inverses (``block_jacobi``); ``sgs``: precondition by block SGS, not block Jacobi."""
+
+    row_start: np.ndarray
+    neighbors: np.ndarray
+    pn: np.ndarray
+    pres: np.ndarray
+    a: float
+    diag_t: float
+    diag_r: float
+    blocks: np.ndarray
+    inv_blocks: np.ndarray
+    sgs: bool
+
+
+class Workspace(NamedTuple):
+    """PCG's (N, 6) vectors r, z, p, Ap, the SGS sweep's y and acc, and the matvec's per-chunk buffer."""
+
+    r: np.ndarray
+    z: np.ndarray
+    p: np.ndarray
+    ap: np.ndarray
+    y: np.ndarray
+    acc: np.ndarray
+    buf: np.ndarray
 
 
 @njit(inline="always", cache=True)
@@ -172,13 +202,15 @@ def _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r,
 
 
 @njit(cache=True)
-def pcg(rhs, x, r, z, p, ap, y, acc, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r, blocks, inv_blocks,
-        sgs, tol, max_it):
-    """Preconditioned CG for (diag + R_pair) x = rhs from the initial x; stops at ‖r‖ ≤ tol ‖r₀‖.
+def pcg(rhs, x, op, work, tol, max_it):
+    """Preconditioned CG for A x = rhs (``op``: an :class:`Operator`; ``work``: a :class:`Workspace`) from the
+    initial x; stops at ‖r‖ ≤ tol ‖r₀‖.
 
-    Preconditioner: 6×6 block-Jacobi, or (``sgs``) symmetric block Gauss–Seidel within row chunks.
+    Preconditioner: 6×6 block-Jacobi, or (``op.sgs``) symmetric block Gauss–Seidel within row chunks.
     Returns (iterations, ‖r‖/‖r₀‖); (0, 0) when the initial guess solves the system to round-off.
     """
+    row_start, neighbors, pn, pres, a, diag_t, diag_r, blocks, inv_blocks, sgs = op
+    r, z, p, ap, y, acc, buf = work
     matvec(x, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
     r[:, :] = rhs - ap
     r0 = math.sqrt(_dot(r, r))

@@ -28,7 +28,7 @@ import numpy as np
 
 from ...model import INERTIA, MASS, RADIUS, drag_coefficients
 from .forces import pair as pairmod
-from .pcg import pcg
+from .pcg import Operator, Workspace, pcg
 from .resistance_kernels import N_BLOCK, block_jacobi, build_pairs, compact_pairs, displaced_pairs, matvec
 
 N_CHUNKS = pairmod.N_CHUNKS
@@ -37,12 +37,13 @@ N_CHUNKS = pairmod.N_CHUNKS
 class ResistanceOperator:
     """The pair table and A = M/Δt + R of one step (module docstring), read from a ``ForceComputation``."""
 
-    def __init__(self, forces, tolerance: float, max_iterations: int, sgs: bool):
+    def __init__(self, forces, tolerance: float, max_iterations: int, sgs: bool, dt: float):
         self.forces = forces
         self.tolerance = tolerance
         self.max_iterations = max_iterations
         self.sgs = sgs
         self.n_lubricated = 0
+        self.dt = dt  # the step's Δt (the integrator's, given to prepare)
         self._n = -1
         self._npairs = -1
         self._factored = None
@@ -91,22 +92,23 @@ class ResistanceOperator:
     def coefficients(self, dt: float | None = None, inertia: bool = True) -> tuple[float, float]:
         """(diag_t, diag_r): the one-body diagonal of M/Δt + R (``inertia=False``: of R alone)."""
         f = self.forces
-        dt = f.dt if dt is None else dt
+        dt = self.dt if dt is None else dt
         zt, zr = drag_coefficients(f.eta0) if f.settings.drag else (0.0, 0.0)
         if inertia:
             return MASS / dt + zt, INERTIA / dt + zr
         return zt, zr
 
-    def prepare(self, state) -> None:
-        """Neighbour list (if needed) and the pair table at the state's positions."""
+    def prepare(self, state, dt: float | None = None) -> None:
+        """Neighbour list (if needed) and the pair table at the state's positions (for steps of ``dt``: default,
+        the last one given)."""
         f = self.forces
         if f.verlet.row_start is None:
             f.rebuild(state)
         self.allocate(state.n)
+        self.dt = self.dt if dt is None else dt
         box = state.box
-        p = f.params
         build_pairs(state.positions, f.verlet.row_start, f.verlet.neighbors, box.lx, box.ly, box.lz, box.shift,
-                    RADIUS, f.eta0, p[pairmod.P_XI_IN], p[pairmod.P_R_LUB], bool(f.settings.lubrication),
+                    RADIUS, f.eta0, f.xi_in, f.r_lub, bool(f.settings.lubrication),
                     self.pn, self.ph, self.pk, self.pres)
         self._factored = None  # the preconditioner belongs to the previous pair table
         self.n_lubricated = compact_pairs(f.verlet.row_start, f.verlet.neighbors, self.pn, self.ph, self.pk,
@@ -145,7 +147,6 @@ class ResistanceOperator:
         if self._factored != (dt_, dr_, midpoint):
             block_jacobi(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks)
             self._factored = (dt_, dr_, midpoint)
-        r, z, p, ap, y, acc = self._vecs
-        return pcg(rhs, x, r, z, p, ap, y, acc, self.buf, rs, nb, pn, pres, RADIUS, dt_, dr_, self.blocks,
-                   self.inv_blocks, self.sgs, self.tolerance if tolerance is None else tolerance,
+        return pcg(rhs, x, Operator(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blocks, self.inv_blocks, self.sgs),
+                   Workspace(*self._vecs, self.buf), self.tolerance if tolerance is None else tolerance,
                    self.max_iterations)

@@ -1,25 +1,27 @@
 """One force evaluation of the native engine: neighbour list, pair pass, one-body pass, contact history.
 
-:meth:`ForceComputation.compute` evaluates, at the state's positions and velocities and with the Brownian draw
-of a given step, the fused pair pass (:mod:`.pair`: lubrication, pair Brownian forces, Yukawa repulsion or the
-frictional contacts) into per-chunk buffers, then the one-body pass (:mod:`.drag`: isolated-sphere drag, its
-Brownian numbers, and the reduction of the chunk buffers). It leaves ``force`` and ``torque`` (N, 3) and, when
-asked, the per-law pair virial Σ ½ d ⊗ F ``last_virial`` (laws, 3, 3) and per particle ``last_particle_virial``
-(N, laws, 3, 3), laws in the order of :data:`densesusp.model.FORCE_LAWS`.
+:meth:`ForceComputation.compute` ``(state, step, *, rate, dt) -> ForceResult`` evaluates, at the state's positions
+and velocities (or given ones) and with the Brownian draw of a given step, the fused pair pass (:mod:`.pair`:
+lubrication, pair Brownian forces, Yukawa repulsion or the frictional contacts) into per-chunk buffers, then the
+one-body pass (:mod:`.drag`: isolated-sphere drag, its Brownian numbers, and the reduction of the chunk buffers).
+It returns a :class:`ForceResult`: ``force`` and ``torque`` (N, 3) and, when asked, the per-law pair virial
+Σ ½ d ⊗ F ``virial`` (laws, 3, 3) and per particle ``particle_virial`` (N, laws, 3, 3), laws in the order of
+:data:`densesusp.model.FORCE_LAWS`, and with friction at frame evaluations the contact network ``contacts``.
 
-The integrators see the engine through this object: the current ``dt``, ``rate`` and ``kT`` (which the kernels'
-parameter vector is packed from at every evaluation), the shear protocol that sets ``rate`` step by step
-(``shear``, :mod:`densesusp.shear`; constant unless the engine installs another), the Verlet list with its rebuild criterion, the displacement
-since the last build (``disp``), the contact history, and the laws switched on (``laws``).
+The rate γ̇ and the step Δt are arguments of every evaluation (the kernels' parameter vector is packed from them
+and from the model's law parameters, :func:`.pair.pack_parameters`); nothing outside this module writes the
+object's fields. What the integrators may read: the Verlet list with its rebuild criterion
+(:meth:`rebuild_if_needed`), the displacement buffer ``disp`` the drift kernel accumulates into since the last
+build, the contact history, ``kT``, ``settings`` and the laws switched on (``laws``).
 """
 
 from __future__ import annotations
 
 import time as _time
+from typing import NamedTuple
 
 import numpy as np
 
-from ....shear import RateControl
 from ....model import N_FORCE_LAWS, RADIUS, ForceSettings, active_laws, law_parameters
 from ..neighbors import VerletList
 from . import pair as pairmod
@@ -28,27 +30,31 @@ from .history import ContactHistory
 from .pair import closest_pair
 
 
+class ForceResult(NamedTuple):
+    """The forces of one evaluation. ``force``/``torque`` are the computation's buffers, valid until its next
+    evaluation; ``virial``/``particle_virial`` (None unless asked) and ``contacts`` (None unless asked, with
+    friction) are the evaluation's own."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    virial: np.ndarray | None = None
+    particle_virial: np.ndarray | None = None
+    contacts: dict | None = None
+
+
 class ForceComputation:
-    def __init__(self, config, settings: ForceSettings, kT: float, rate: float, dt: float):
+    def __init__(self, config, settings: ForceSettings, kT: float):
         self.config = config
         self.settings = settings
         self.kT = kT
-        self.rate = rate
-        self.shear = RateControl(rate)  # the rheometer's protocol, asked for the rate of each step (shear.py)
-        self.dt = dt
         self.friction = bool(config.model.friction)
         self.eta0 = config.model.solvent_viscosity
+        self.pair_noise = True  # the pair Brownian forces with the Brownian law (a test switches them off alone)
         values = law_parameters(config)
         self.cutoff = max(values["r_lub"] if settings.lubrication else 0.0, values["r_yukawa"])
         self.verlet = VerletList(self.cutoff, config.run.skin)
         self.history = ContactHistory(self.friction)
-        self.params = pairmod.pack_parameters({
-            "a": values["radius"], "eta0": values["eta0"], "xi_in": values["h_in"] / RADIUS, "r_lub": values["r_lub"],
-            "yukawa_A": values["yukawa_A"], "yukawa_kappa": values["yukawa_kappa"], "r_yukawa": values["r_yukawa"],
-            "lubrication": float(settings.lubrication), "repulsion": float(settings.repulsion),
-            "friction": float(self.friction), "k": values["k"], "mu": values["mu"]})
-        self.last_virial = None
-        self.last_particle_virial = None
+        self._params = pairmod.pack_parameters(values, settings, self.friction)
         self.force_time = 0.0
         self._n = -1
 
@@ -63,67 +69,83 @@ class ForceComputation:
     @property
     def xi_in(self) -> float:
         """The inner lubrication gap h_in / a the resistances are clamped at."""
-        return float(self.params[pairmod.P_XI_IN])
+        return float(self._params[pairmod.P_XI_IN])
+
+    @property
+    def r_lub(self) -> float:
+        """The lubrication cutoff (centre–centre)."""
+        return float(self._params[pairmod.P_R_LUB])
 
     @property
     def contact_stiffness(self) -> float:
-        return float(self.params[pairmod.P_K])
+        return float(self._params[pairmod.P_K])
+
+    @property
+    def tags(self) -> np.ndarray:
+        """The particle ID of each row (ordering.py): it keys the Brownian numbers."""
+        return self._tags
 
     # ------------------------------------------------------------------ buffers
-    def allocate(self, n: int) -> None:
-        if n == self._n:
-            return
-        c = pairmod.N_CHUNKS
-        self.force = np.zeros((n, 3))
-        self.torque = np.zeros((n, 3))
-        self.force_buf = np.zeros((c, n, 3))
-        self.torque_buf = np.zeros((c, n, 3))
-        self.virial_buf = np.zeros((c, N_FORCE_LAWS * 9))
-        self.particle_buf_empty = np.zeros((c, 1, N_FORCE_LAWS * 9))
-        self.particle_buf = None
-        self.disp = np.zeros((n, 3))
-        self.tags = np.arange(n, dtype=np.int64)  # the particle ID of each row (ordering.py; the engine sets it)
-        self._n = n
-
-    def update_parameters(self) -> None:
-        """The per-evaluation entries of the kernels' parameter vector: kT, Δt, γ̇ and the Brownian switch."""
-        p = self.params
-        p[pairmod.P_KT] = self.kT
-        p[pairmod.P_DT] = self.dt
-        p[pairmod.P_RATE] = self.rate
-        p[pairmod.P_BROWN] = float(self.brownian_on)
+    def allocate(self, n: int, tags: np.ndarray | None = None) -> None:
+        """Buffers for n particles; ``tags``: the particle ID of each row (default: row = ID)."""
+        if n != self._n:
+            c = pairmod.N_CHUNKS
+            self.force = np.zeros((n, 3))
+            self.torque = np.zeros((n, 3))
+            self.force_buf = np.zeros((c, n, 3))
+            self.torque_buf = np.zeros((c, n, 3))
+            self.virial_buf = np.zeros((c, N_FORCE_LAWS * 9))
+            self.particle_buf_empty = np.zeros((c, 1, N_FORCE_LAWS * 9))
+            self.particle_buf = None
+            self.disp = np.zeros((n, 3))
+            self._tags = np.arange(n, dtype=np.int64)
+            self._n = n
+        if tags is not None:
+            self._tags = tags
 
     # ------------------------------------------------------------------ the evaluation
-    def compute(self, state, step: int, want_virial: bool = False, want_particle: bool = False,
-                update_history: bool = True) -> None:
-        """Forces and torques at the state's positions and velocities with the Brownian draw of ``step``.
+    def compute(self, state, step: int, *, rate: float, dt: float, virial: bool = False, particle: bool = False,
+                contacts: bool = False, update_history: bool = True, velocities: np.ndarray | None = None,
+                omegas: np.ndarray | None = None) -> ForceResult:
+        """Forces and torques at the state's positions and velocities (or ``velocities``/``omegas``) under shear
+        rate ``rate`` with the Brownian draw of ``step`` at step ``dt``; ``virial``/``particle``: the per-law
+        virials too; ``contacts``: the contact network too (friction).
 
         With friction the contact springs are advanced by Δv_t Δt unless ``update_history`` is false.
         """
         self.allocate(state.n)
-        self.update_parameters()
+        p = self._params
+        p[pairmod.P_KT] = self.kT
+        p[pairmod.P_DT] = dt
+        p[pairmod.P_RATE] = rate
+        p[pairmod.P_BROWN] = float(self.brownian_on and self.pair_noise)
+        vel = state.velocities if velocities is None else velocities
+        omg = state.omegas if omegas is None else omegas
         box = state.box
         if self.verlet.row_start is None:
             self.rebuild(state)
-        if want_particle:
+        if particle:
             if self.particle_buf is None or self.particle_buf.shape[1] != state.n:
                 self.particle_buf = np.zeros((pairmod.N_CHUNKS, state.n, N_FORCE_LAWS * 9))
             pbuf = self.particle_buf
         else:
             pbuf = self.particle_buf_empty
         t0 = _time.perf_counter()
-        pairmod.pair_forces(state.positions, state.velocities, state.omegas, self.verlet.row_start,
-                            self.verlet.neighbors, box.lx, box.ly, box.lz, box.shift, self.params, state.seed, step,
-                            self.tags, self.force_buf, self.torque_buf, want_virial, self.virial_buf, want_particle, pbuf,
-                            *self.history.slot_arrays(), update_history)
-        one_body_and_reduce(state.positions, state.velocities, state.omegas, self.force_buf, self.torque_buf,
-                            self.force, self.torque, self.eta0, RADIUS, self.rate, self.kT, self.dt, state.seed, step,
-                            self.tags, self.settings.drag, self.brownian_on)
+        pairmod.pair_forces(
+            pairmod.Particles(state.positions, vel, omg, self._tags),
+            pairmod.PairList(self.verlet.row_start, self.verlet.neighbors, box.lx, box.ly, box.lz, box.shift),
+            p, state.seed, step,
+            pairmod.PairOutput(self.force_buf, self.torque_buf, virial, self.virial_buf, particle, pbuf),
+            self.history.slot_arrays(), update_history)
+        one_body_and_reduce(state.positions, vel, omg, self.force_buf, self.torque_buf, self.force, self.torque,
+                            self.eta0, RADIUS, rate, self.kT, dt, state.seed, step, self._tags, self.settings.drag,
+                            self.brownian_on)
         self.force_time += _time.perf_counter() - t0
-        if want_virial:
-            self.last_virial = self.virial_buf.sum(axis=0).reshape(N_FORCE_LAWS, 3, 3)
-        if want_particle:
-            self.last_particle_virial = pbuf.sum(axis=0).reshape(state.n, N_FORCE_LAWS, 3, 3)
+        return ForceResult(
+            self.force, self.torque,
+            self.virial_buf.sum(axis=0).reshape(N_FORCE_LAWS, 3, 3) if virial else None,
+            pbuf.sum(axis=0).reshape(state.n, N_FORCE_LAWS, 3, 3) if particle else None,
+            self.contacts() if contacts and self.friction else None)
 
     # ------------------------------------------------------------------ neighbour list
     def rebuild(self, state) -> None:
@@ -153,7 +175,7 @@ class ForceComputation:
         box = state.box
         i, j, gap = closest_pair(state.positions, self.verlet.row_start, self.verlet.neighbors, box.lx, box.ly,
                                  box.lz, box.shift)
-        return (int(self.tags[i]), int(self.tags[j]), gap) if i >= 0 else (i, j, gap)
+        return (int(self._tags[i]), int(self._tags[j]), gap) if i >= 0 else (i, j, gap)
 
     # ------------------------------------------------------------------ contacts
     def contacts(self) -> dict:

@@ -11,6 +11,7 @@ Pair virial (shared/MODEL.md, Observables): with d = r_j − r_i and F the force
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -20,25 +21,76 @@ from .brownian import brownian_pair_ids
 from .contact import contact_pair
 from .lubrication import lubrication_pair, resistances
 from .yukawa import yukawa_magnitude
-from ....model import F_BROWN, F_CONTACT, F_FRICTION, F_LUB, F_REP, FORCE_LAW_NAMES, N_FORCE_LAWS  # noqa: F401
+from ....model import (F_BROWN, F_CONTACT, F_FRICTION, F_LUB, F_REP, FORCE_LAW_NAMES, FORCE_LAWS,  # noqa: F401
+                        N_FORCE_LAWS, RADIUS)
 
 N_CHUNKS = 8
 
-# the parameter vector the kernel reads: packed by name (``pack_parameters``) from densesusp.model.law_parameters
-# and the per-step switches; P_<NAME> is the index of each entry
-PARAMETERS = ("a", "eta0", "kT", "dt", "xi_in", "r_lub", "yukawa_A", "yukawa_kappa", "r_yukawa", "rate",
-              "lubrication", "brownian", "repulsion", "friction", "k", "mu")
-(P_A, P_ETA0, P_KT, P_DT, P_XI_IN, P_R_LUB, P_YUK_A, P_YUK_KAPPA, P_R_YUK, P_RATE, P_LUB, P_BROWN, P_REP, P_FRIC,
- P_K, P_MU) = range(len(PARAMETERS))
+# The parameter vector the kernel reads, derived from densesusp.model.FORCE_LAWS: the radius, the numbers each law
+# reads (ForceLaw.numbers, from model.law_parameters, in law order), the per-evaluation Δt and γ̇ (kT, a law
+# number, is per evaluation too), and the switches (each law's switch, then "friction": contact instead of
+# Yukawa). P_<NAME> is the index of an entry. (A new law changes this file anyway: the kernel evaluates it.)
+SWITCHES = tuple(dict.fromkeys(law.switch for law in FORCE_LAWS)) + ("friction",)
+PARAMETERS = ("a",) + tuple(dict.fromkeys(n for law in FORCE_LAWS for n in law.numbers)) + ("dt", "rate") + SWITCHES
 N_PARAMS = len(PARAMETERS)
+(P_A, P_ETA0, P_KT, P_DT, P_XI_IN, P_R_LUB, P_YUK_A, P_YUK_KAPPA, P_R_YUK, P_RATE, P_LUB, P_BROWN, P_REP, P_FRIC,
+ P_K, P_MU) = (PARAMETERS.index(n) for n in ("a", "eta0", "kT", "dt", "xi_in", "r_lub", "yukawa_A", "yukawa_kappa",
+                                            "r_yukawa", "rate", "lubrication", "brownian", "repulsion", "friction",
+                                            "k", "mu"))
 
 
-def pack_parameters(values: dict, out: np.ndarray | None = None) -> np.ndarray:
-    """The kernel's parameter vector from ``values`` (name → number; names of :data:`PARAMETERS`, missing: kept)."""
-    out = np.zeros(N_PARAMS) if out is None else out
-    for name, value in values.items():
-        out[PARAMETERS.index(name)] = value
+def pack_parameters(values: dict, settings, friction: bool) -> np.ndarray:
+    """The kernel's parameter vector: every law's numbers from ``values`` (:func:`densesusp.model.law_parameters`),
+    the switches of ``settings`` (a ``ForceSettings``) and ``friction``; Δt, γ̇, kT and the Brownian switch are set
+    at each evaluation."""
+    out = np.zeros(N_PARAMS)
+    out[P_A] = RADIUS
+    for law in FORCE_LAWS:
+        for name in law.numbers:
+            out[PARAMETERS.index(name)] = values[name]
+        out[PARAMETERS.index(law.switch)] = float(getattr(settings, law.switch))
+    out[P_FRIC] = float(friction)
     return out
+
+
+class Particles(NamedTuple):
+    """The rows the pair pass reads: positions, velocities, angular velocities (N, 3), particle IDs (N,)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    omg: np.ndarray
+    tags: np.ndarray
+
+
+class PairList(NamedTuple):
+    """The half Verlet list (row i's neighbours ``neighbors[row_start[i]:row_start[i+1]]``) in its box."""
+
+    row_start: np.ndarray
+    neighbors: np.ndarray
+    lx: float
+    ly: float
+    lz: float
+    shift: float
+
+
+class PairOutput(NamedTuple):
+    """Per-chunk force and torque buffers (chunks, N, 3); the per-law virial (chunks, laws·9) and per-particle
+    virial (chunks, N, laws·9), each filled only if its flag is set."""
+
+    force_buf: np.ndarray
+    torque_buf: np.ndarray
+    want_virial: bool
+    virial_buf: np.ndarray
+    want_particle: bool
+    particle_buf: np.ndarray
+
+
+class Springs(NamedTuple):
+    """The per-slot contact history (:mod:`.contact`): tangential springs (slots, 3), flags, overlaps (slots,)."""
+
+    springs: np.ndarray
+    flags: np.ndarray
+    overlaps: np.ndarray
 
 
 @njit(inline="always", cache=True)
@@ -72,28 +124,26 @@ def _book(vb, pb, want_virial, want_particle, law, i, j, dx, dy, dz, fx, fy, fz)
         _tally(pb[j], law, dx, dy, dz, fx, fy, fz, 0.5)
 
 
-_NO_SPRINGS = np.zeros((1, 3))
-_NO_FLAGS = np.zeros(1, dtype=np.uint8)
-_NO_OVERLAPS = np.zeros(1)
+_NO_SPRINGS = Springs(np.zeros((1, 3)), np.zeros(1, dtype=np.uint8), np.zeros(1))
 
 
-def pair_forces(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, seed, step, tags,
-                force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
-                springs=None, flags=None, overlaps=None, update_history=True):
-    """Accumulate pair forces/torques into ``force_buf[c]``, ``torque_buf[c]`` (c = chunk) and, when asked, the
-    global virial per law ``virial_buf[c, law*9 + αβ]`` and the per-particle virial ``particle_buf[c, i, law*9+αβ]``.
+def pair_forces(particles: Particles, pairs: PairList, params, seed, step, out: PairOutput,
+                history=(None, None, None), update_history=True):
+    """Accumulate pair forces/torques into ``out.force_buf[c]``, ``out.torque_buf[c]`` (c = chunk) and, when asked,
+    the global virial per law ``virial_buf[c, law*9 + αβ]`` and the per-particle virial
+    ``particle_buf[c, i, law*9+αβ]``.
 
-    With friction (``params[P_FRIC]``) the per-slot contact history ``springs`` (n_slots, 3), ``flags`` and
-    ``overlaps`` (n_slots) of :mod:`.contact` are read and updated (the increment only if ``update_history``).
-    ``tags[i]``: the particle ID of row i, which keys the pair Brownian numbers.
+    With friction (``params[P_FRIC]``) the per-slot contact history ``history`` = (springs, flags, overlaps) of
+    :mod:`.contact` is read and updated (the increment only if ``update_history``). ``particles.tags[i]``: the
+    particle ID of row i, which keys the pair Brownian numbers.
     """
     if params[P_FRIC] != 0.0:
-        if springs is None or len(springs) < len(neighbors):
+        if history[0] is None or len(history[0]) < len(pairs.neighbors):
             raise ValueError("friction needs per-slot springs, flags and overlaps for the neighbour list")
+        history = Springs(*history)
     else:
-        springs, flags, overlaps = _NO_SPRINGS, _NO_FLAGS, _NO_OVERLAPS
-    _pair_kernel(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, seed, step, tags, force_buf, torque_buf,
-                 want_virial, virial_buf, want_particle, particle_buf, springs, flags, overlaps, update_history)
+        history = _NO_SPRINGS
+    _pair_kernel(particles, pairs, params, seed, step, out, history, update_history)
 
 
 # fastmath without nnan/ninf: blow-ups must stay visible as non-finite numbers for the diagnosis
@@ -101,9 +151,11 @@ FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _pair_kernel(pos, vel, omg, row_start, neighbors, lx, ly, lz, shift, params, seed, step, tags,
-                 force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
-                 springs, flags, overlaps, update_history):
+def _pair_kernel(particles, pairs, params, seed, step, out, history, update_history):
+    pos, vel, omg, tags = particles
+    row_start, neighbors, lx, ly, lz, shift = pairs
+    force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf = out
+    springs, flags, overlaps = history
     n = pos.shape[0]
     nchunk = force_buf.shape[0]
     a = params[P_A]
