@@ -267,3 +267,31 @@ def test_cell_list_and_all_pairs_search_give_the_same_pairs(monkeypatch):
     by_cells = pairs()
     monkeypatch.setattr(neighbors, "cell_counts", lambda *a: (1, 1, 1))
     assert pairs() == by_cells and len(by_cells) > 2000
+
+
+def test_compute_takes_rate_dt_and_velocities_as_arguments_and_leaves_the_state_alone():
+    """``ForceComputation.compute(state, step, *, rate, dt, velocities=...)``: the evaluation at given velocities is
+    the evaluation of a state holding them, the state is not touched, and the result is linear in the velocities
+    with γ̇ = 0 and no noise (the lubrication law at velocities w is −R w: the exact-kT virial relies on it)."""
+    st = dense_state(n=300, phi=0.5, seed=4)
+    eng = NativeEngine(base_config(shear__rate=1.0), threads=1, kT=0.0,
+                       settings=ForceSettings(lubrication=True, brownian=False, repulsion=False, drag=True))
+    eng.start(st)
+    f = eng.forces
+    w = np.random.default_rng(5).normal(size=(st.n, 6))
+    before = st.velocities.copy(), st.omegas.copy()
+    at_w = f.compute(st, 3, rate=0.0, dt=1e-4, virial=True, velocities=np.ascontiguousarray(w[:, :3]),
+                     omegas=np.ascontiguousarray(w[:, 3:]))
+    got = (at_w.force.copy(), at_w.torque.copy(), at_w.virial.copy())
+    np.testing.assert_array_equal(st.velocities, before[0])
+    np.testing.assert_array_equal(st.omegas, before[1])
+    held = st.copy()
+    held.velocities[:] = w[:, :3]
+    held.omegas[:] = w[:, 3:]
+    ref = f.compute(held, 3, rate=0.0, dt=1e-4, virial=True)
+    for a, b in zip(got, (ref.force, ref.torque, ref.virial)):
+        np.testing.assert_array_equal(a, b)
+    doubled = f.compute(st, 3, rate=0.0, dt=1e-4, velocities=np.ascontiguousarray(2 * w[:, :3]),
+                        omegas=np.ascontiguousarray(2 * w[:, 3:]))
+    np.testing.assert_allclose(doubled.force, 2 * got[0], rtol=0, atol=1e-9 * np.abs(got[0]).max())
+    assert np.abs(got[0]).max() > 0
