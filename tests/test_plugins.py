@@ -124,7 +124,9 @@ def _start_gsd(path, n, phi, seed, velocities=False) -> State:
 def forget_plugins():
     """Leave the registries as they were (the test registers toys)."""
     engines, integrators, loaded = dict(registry.ENGINES), dict(registry.INTEGRATORS), list(registry._loaded)
+    scanned = list(registry._scanned)
     yield
+    registry._scanned[:] = scanned
     registry.ENGINES.clear()
     registry.ENGINES.update(engines)
     registry.INTEGRATORS.clear()

@@ -76,6 +76,7 @@ class Entry:
 ENGINES: dict[str, Entry] = {}
 INTEGRATORS: dict[str, Entry] = {}
 _loaded: list[str] = []  # the plug-in sources already imported (so each is imported once)
+_scanned: list[bool] = []  # [True] once the entry points were read (a scan of the installed packages: once)
 
 
 def register_engine(name: str, target: str | type, capabilities: EngineCapabilities | None = None) -> None:
@@ -90,8 +91,9 @@ def register_integrator(name: str, target: str | type, engine: str = "native",
 
 
 def load_plugins() -> None:
-    """Import the plug-in modules of ``DENSESUSP_PLUGINS`` and of the ``densesusp.plugins`` entry points (once
-    each); a module that cannot be imported is a :class:`ConfigError` naming it."""
+    """Import the plug-in modules of ``DENSESUSP_PLUGINS`` (each once; the variable is read at every look-up) and
+    of the ``densesusp.plugins`` entry points (read once per process); a module that cannot be imported is a
+    :class:`ConfigError` naming it."""
     for name in [m.strip() for m in os.environ.get(PLUGINS_ENV, "").split(",") if m.strip()]:
         if name in _loaded:
             continue
@@ -102,6 +104,9 @@ def load_plugins() -> None:
             _loaded.remove(name)
             raise ConfigError(f"{PLUGINS_ENV} = {os.environ[PLUGINS_ENV]!r}: the plug-in module {name!r} cannot be "
                               f"imported ({type(exc).__name__}: {exc})") from None
+    if _scanned:
+        return
+    _scanned.append(True)
     from importlib.metadata import entry_points
 
     for ep in entry_points(group=ENTRY_POINT_GROUP):

@@ -140,10 +140,11 @@ def pair_forces(particles: Particles, pairs: PairList, params, seed, step, out: 
     if params[P_FRIC] != 0.0:
         if history[0] is None or len(history[0]) < len(pairs.neighbors):
             raise ValueError("friction needs per-slot springs, flags and overlaps for the neighbour list")
-        history = Springs(*history)
     else:
         history = _NO_SPRINGS
-    _pair_kernel(particles, pairs, params, seed, step, out, history, update_history)
+    # the kernel takes the fields loose: numba types a tuple argument in Python at every call (~0.1 ms for these
+    # 13 arrays, 7 % of a step at N = 2048; docs/performance.md), a loose array in C
+    _pair_kernel(*particles, *pairs, params, seed, step, *out, *history, update_history)
 
 
 # fastmath without nnan/ninf: blow-ups must stay visible as non-finite numbers for the diagnosis
@@ -151,11 +152,9 @@ FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _pair_kernel(particles, pairs, params, seed, step, out, history, update_history):
-    pos, vel, omg, tags = particles
-    row_start, neighbors, lx, ly, lz, shift = pairs
-    force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf = out
-    springs, flags, overlaps = history
+def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
+                 force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
+                 springs, flags, overlaps, update_history):
     n = pos.shape[0]
     nchunk = force_buf.shape[0]
     a = params[P_A]
