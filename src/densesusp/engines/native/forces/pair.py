@@ -142,8 +142,8 @@ def pair_forces(particles: Particles, pairs: PairList, params, seed, step, out: 
             raise ValueError("friction needs per-slot springs, flags and overlaps for the neighbour list")
     else:
         history = _NO_SPRINGS
-    # the kernel takes the fields loose: numba types a tuple argument in Python at every call (~0.1 ms for these
-    # 13 arrays, 7 % of a step at N = 2048; docs/performance.md), a loose array in C
+    # the kernel takes the fields loose: numba types a tuple argument in Python at every call (about 0.1 ms a
+    # call for these 13 arrays in a profile; 1.34x the CPU time of a step at N = 2048, docs/performance.md)
     _pair_kernel(*particles, *pairs, params, seed, step, *out, *history, update_history)
 
 
