@@ -240,3 +240,17 @@ def test_an_integrator_from_densesusp_plugins_runs_through_densesusp_run(tmp_pat
     expected = t0 * np.exp(-2.0 * zeta * thermo["time"])  # isolated spheres (m = 1) under the drag alone
     assert np.allclose(thermo["temperature"], expected, rtol=0.03), (thermo["temperature"], expected)
     assert math.isclose(thermo["time"][-1], steps * dt)
+
+
+def test_integrators_belong_to_their_engine(forget_plugins):
+    """An engine runs its own integrators and those registered for it; a name may exist for two engines."""
+    assert registry.integrators_for("native")[:2] == ("verlet", "implicit")
+    assert registry.integrators_for("lammps") == ("verlet",)  # its own (fix nve/sphere): no native class
+    assert registry.integrator_entry("lammps", "verlet") is None
+    registry.register_engine("toy", "toy:Toy", registry.EngineCapabilities())
+    registry.register_integrator("verlet", "toy:Verlet", engine="toy")
+    assert registry.integrator_entry("toy", "verlet").target == "toy:Verlet"
+    assert registry.integrator_entry("native", "verlet").target.endswith("integrators:VelocityVerlet")
+    with pytest.raises(ConfigError, match=r"run.integrator = 'implicit' is not allowed with run.engine = 'lammps': "
+                                          r"one of \('verlet',\) \(it runs in run.engine = 'native'\)"):
+        registry.integrator_entry("lammps", "implicit")

@@ -75,7 +75,7 @@ class Entry:
 
 
 ENGINES: dict[str, Entry] = {}
-INTEGRATORS: dict[str, Entry] = {}
+INTEGRATORS: dict[tuple[str, str], Entry] = {}  # (engine, name) → entry
 _loaded: list[str] = []  # the plug-in sources already imported (so each is imported once)
 _scanned: list[bool] = []  # [True] once the entry points were read (a scan of the installed packages: once)
 
@@ -88,7 +88,7 @@ def register_engine(name: str, target: str | type, capabilities: EngineCapabilit
 def register_integrator(name: str, target: str | type, engine: str = "native",
                         capabilities: IntegratorCapabilities | None = None) -> None:
     """Make ``run.integrator = name`` (with ``run.engine = engine``) build ``target``."""
-    INTEGRATORS[name] = Entry(name, target, capabilities or IntegratorCapabilities(), engine)
+    INTEGRATORS[(engine, name)] = Entry(name, target, capabilities or IntegratorCapabilities(), engine)
 
 
 def load_plugins() -> None:
@@ -141,7 +141,7 @@ def engine_entry(name: str) -> Entry:
 def integrators_for(engine: str) -> tuple[str, ...]:
     """The integrators ``run.engine = engine`` can run: its own and those registered for it."""
     own = engine_entry(engine).capabilities.integrators
-    return own + tuple(n for n, e in INTEGRATORS.items() if e.engine == engine and n not in own)
+    return own + tuple(n for (e, n) in INTEGRATORS if e == engine and n not in own)
 
 
 def integrator_entry(engine: str, name: str) -> Entry | None:
@@ -149,12 +149,11 @@ def integrator_entry(engine: str, name: str) -> Entry | None:
     ``run.integrator`` if the engine cannot run it."""
     allowed = integrators_for(engine)
     if name not in allowed:
-        where = [e.engine for n, e in INTEGRATORS.items() if n == name]
+        where = [e for (e, n) in INTEGRATORS if n == name]
         hint = f" (it runs in run.engine = {where[0]!r})" if where else ""
         raise ConfigError(f"run.integrator = {name!r} is not allowed with run.engine = {engine!r}: one of "
                           f"{allowed}{hint}")
-    entry = INTEGRATORS.get(name)
-    return entry if entry is not None and entry.engine == engine else None
+    return INTEGRATORS.get((engine, name))
 
 
 def capabilities(engine: str) -> EngineCapabilities:
