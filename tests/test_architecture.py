@@ -178,3 +178,43 @@ def test_no_module_outside_the_force_computation_writes_its_fields():
     found = [hit for p in PACKAGE.rglob("*.py") if p != FORCE_OWNER
              for hit in force_writes(p.read_text(), str(p.relative_to(SRC)))]
     assert not found, found
+
+
+# the LAMMPS deck commands are the LAMMPS engine's own (lammps-deck writes its input file)
+ENGINE_NAME_CHECKS_ALLOWED = {"densesusp/lammps_deck.py:write_deck", "densesusp/cli.py:cmd_lammps_deck"}
+
+
+def engine_name_checks(source: str, label: str = "") -> list[str]:
+    """Comparisons of ``<obj>.engine`` with a string (``run.engine == "native"``, ``in ("native", ...)``), as
+    ``label:function`` (``label:`` at module level)."""
+    tree = ast.parse(source)
+    where = {}
+    for fn in ast.walk(tree):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(fn):
+                where.setdefault(id(node), fn.name)  # the outermost function (walk goes outer first)
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Compare):
+            sides = [node.left, *node.comparators]
+            names = any(isinstance(s, ast.Attribute) and s.attr == "engine" for s in sides)
+            literal = any(isinstance(s, ast.Constant) and isinstance(s.value, str)
+                          or isinstance(s, (ast.Tuple, ast.List, ast.Set)) and s.elts
+                          and all(isinstance(e, ast.Constant) and isinstance(e.value, str) for e in s.elts)
+                          for s in sides)
+            if names and literal:
+                out.append(f"{label}:{where.get(id(node), '')}")
+    return out
+
+
+def test_the_checker_sees_an_engine_name_check():
+    assert len(engine_name_checks('if r.engine == "native":\n    pass\nok = cfg.run.engine in ("a", "b")\n')) == 2
+    assert engine_name_checks("if capabilities(r.engine).ranks:\n    pass\nx = r.engine == other\n") == []
+
+
+def test_what_an_engine_can_do_is_asked_of_the_registry_not_its_name():
+    """Config validation, the run, the sweep and the CLI ask ``densesusp.registry`` for the engine's capabilities
+    (shear modes, friction, stoppable, threads, ranks, compiles), so a plug-in engine gets the same checks."""
+    found = [hit for p in PACKAGE.rglob("*.py") for hit in engine_name_checks(p.read_text(), str(p.relative_to(SRC)))
+             if hit not in ENGINE_NAME_CHECKS_ALLOWED]
+    assert not found, found
