@@ -114,7 +114,8 @@ def arrays(out: Path) -> dict[str, np.ndarray]:
             res[f"gsd/{f}/velocity"] = np.asarray(p.velocity, dtype=np.float64)
             res[f"gsd/{f}/angmom"] = np.asarray(p.angmom, dtype=np.float64)
             for key, value in frame.log.items():
-                res[f"gsd/{f}/log/{key}"] = np.asarray(value, dtype=np.float64)
+                if np.size(value):  # an empty chunk (a frame without contacts) is what an older writer left out
+                    res[f"gsd/{f}/log/{key}"] = np.asarray(value, dtype=np.float64)
     if (out / "prepared.gsd").exists():
         with gsd.hoomd.open(str(out / "prepared.gsd"), "r") as traj:
             res["prepared/position"] = np.asarray(traj[0].particles.position, dtype=np.float64)
@@ -149,7 +150,7 @@ def compare(new: Path, old: Path) -> tuple[bool, str]:
         return True, "identical (thermo.csv byte for byte, every GSD and checkpoint array bit for bit)"
     if n_diff == 0:
         return True, ("every number identical (every thermo column, GSD and checkpoint array bit for bit); "
-                      "thermo.csv differs in its bytes only (formatting, e.g. line endings)")
+                      "thermo.csv differs in its bytes only (column names, e.g. eta_r for viscosity_r, or formatting)")
     ok = worst <= TOLERANCE
     return ok, (f"{n_diff} arrays differ (thermo.csv {'identical' if same_csv else 'differs'}); largest relative "
                 f"difference {worst:.3g} in {where}")
