@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -141,6 +143,37 @@ def chromium() -> str:
     if os.environ.get("CI"):
         pytest.fail("chromium is required in CI (.ci/run installs it)")
     pytest.skip("no headless browser here")
+
+
+ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
+
+
+@pytest.fixture(scope="session")
+def artifacts() -> Path:
+    """Where tests keep what a person should look at (screenshots): $DENSESUSP_ARTIFACTS or tests/artifacts/
+    (ignored by git)."""
+    import os
+
+    out = Path(os.environ.get("DENSESUSP_ARTIFACTS", ARTIFACTS))
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+BROWSER_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+def browser_screenshot(page: Path, out: Path, workdir: Path, size=(1200, 3200), budget=5000) -> tuple[Path, str]:
+    """A screenshot of ``page`` in headless chromium (a window of ``size``, the top of the page) into ``out``, and
+    the page's DOM after its scripts ran: (out, dom)."""
+    import subprocess
+
+    cmd = [chromium(), *BROWSER_FLAGS, f"--user-data-dir={workdir / f'profile_{out.stem}'}",
+           f"--window-size={size[0]},{size[1]}", f"--virtual-time-budget={budget}", f"--screenshot={out}",
+           "--dump-dom", Path(page).resolve().as_uri()]  # one launch: the screenshot, and the DOM on stdout
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=180, cwd=workdir)
+    assert out.is_file(), f"no screenshot: {run.stderr[-500:]}"
+    return out, run.stdout
 
 
 # a tiny run (N = 108 at phi = 0.5, rate 1, 200 steps of 1e-4) for the CLI and run-directory tests

@@ -180,7 +180,7 @@ def test_rheometer_figures_of_an_oscillatory_run(tmp_path):
         writer.write(row)
     writer.close()
     figs = rheometer_figures(tmp_path, tmp_path)
-    assert set(figs) == {"normal_stresses", "lissajous"}
+    assert set(figs) == {"normal_stresses", "lissajous", "oscillation_series"}
     assert all(p.stat().st_size > 10000 for p in figs.values())
 
 

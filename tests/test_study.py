@@ -3,11 +3,12 @@
 import json
 import re
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import base_config, chromium
+from conftest import BROWSER_FLAGS, base_config, browser_screenshot, chromium
 from densesusp import simulation, sweep
 from densesusp.io.thermo import read_thermo
 from densesusp.report import write_report
@@ -141,15 +142,18 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing(tmp_path, monkeypat
     assert all(r["strain_reached"] == pytest.approx(0.03, rel=1e-6) for r in rows)
 
 
-def _browser_check(page):
+def _browser_check(page, shot=None):
+    """Open ``page`` in headless chromium (a fresh profile, no network services): (images decoded, images); with
+    ``shot`` a screenshot is kept there (the tests' artefacts)."""
     import tempfile
 
-    with tempfile.TemporaryDirectory() as profile:  # a fresh profile, no network services
-        dom = subprocess.run([chromium(), "--headless", "--no-sandbox", "--disable-gpu",
-                              "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                              "--no-first-run", f"--user-data-dir={profile}", "--virtual-time-budget=5000",
-                              "--dump-dom", page.resolve().as_uri()], capture_output=True, text=True,
-                             timeout=120).stdout
+    with tempfile.TemporaryDirectory() as profile:
+        if shot is not None:
+            _, dom = browser_screenshot(page, shot, Path(profile))
+        else:
+            dom = subprocess.run([chromium(), *BROWSER_FLAGS, f"--user-data-dir={profile}",
+                                  "--virtual-time-budget=5000", "--dump-dom", page.resolve().as_uri()],
+                                 capture_output=True, text=True, timeout=120).stdout
     m = re.search(r'data-images-ok="(\d+)/(\d+)"', dom)
     assert m, "the page's load script did not run"
     assert re.search(r'data-rendered="(webgl|canvas):\d+"', dom), "the interactive view did not draw"
@@ -171,12 +175,12 @@ def test_run_report_opens_in_a_browser(finished_sweep):
     assert 'id="dsv-root"' in text  # the interactive view
 
 
-def test_sweep_report_opens_in_a_browser(finished_sweep):
+def test_sweep_report_opens_in_a_browser(finished_sweep, artifacts):
     out, _ = finished_sweep
     page = write_report(out)
     html = page.read_text()
     assert "phi0.45_rate15_frictionless_seed2" in html  # every run
     lead = html.index('class="answer"')
     assert "phi0.45_rate15_frictionless<" in html[lead:html.index("<figure>")]  # the ensemble row leads
-    ok, total = _browser_check(page)
+    ok, total = _browser_check(page, artifacts / "report_sweep.png")
     assert total >= 9 and ok == total

@@ -1,12 +1,24 @@
 """``densesusp report DIR``: the answer, the paper's figures and an interactive 3D view, in one self-contained
 report.html for a run or a sweep.
 
-The page leads with the answer. For a run: the steady relative viscosity η_r = 1 + σ_xz/(η0 γ̇) ± its block
-standard error over the strain window (the last Δγ = 5, or from the detected steady state when the run is shorter),
-the verdict of the steady test (analysis/steady.py), the ordered fraction (ψ6 > 0.6) and the layers (the layering
-test of analysis/density.py) of the last frame, N, φ, γ̇, Pe, the integrator and engine. For a sweep: one row per
+The page leads with the answer of the run's shear mode (docs/rheometer.md), from the same functions that write
+analysis/summary.json, so the two agree:
+
+- rate control: the steady relative viscosity η_r = 1 + σ_xz/(η0 γ̇) ± its block standard error over the strain
+  window (the last Δγ = 5, or from the detected steady state when the run is shorter) and the verdict of the steady
+  test (analysis/steady.py);
+- oscillatory shear: G′, G″ and η′ = G″/ω ± their cycle-to-cycle standard errors, γ0, ω, the cycles used and the
+  third harmonic (G′_3, G″_3, I3/I1) (analysis/rheometer.oscillatory_moduli);
+- stress control: the controlled ⟨γ̇⟩ at the held σ* and η_r = 1 + σ*/(η0⟨γ̇⟩) (the particle part σ*/(η0⟨γ̇⟩) is
+  summary.json's ``rheometer.stress_control.viscosity``; not the row-by-row σ/γ̇, which is biased), with the steady
+  test applied to the rate over the window the average uses;
+
+then the ordered fraction (ψ6 > 0.6) and the layers (the layering test of analysis/density.py) of the last frame,
+N, φ, the mode's own settings, Pe, the integrator and engine. The headline numbers are also in the page as JSON
+(``<script id="ds-answer">``). For a sweep: one row per
 point of ensemble.csv (η_r and ordered fraction, mean ± standard error over the seeds).
-Then, for a run directory: viscosity against strain, ρ(z) at several strains, g(r_xy) at several z, ψ6(z) against
+Then, for a run directory: viscosity against strain (an oscillation instead: γ, γ̇, σ_xz and each cycle's
+G′, G″ against cycles, and the Lissajous loops; stress control adds the controlled rate against strain), ρ(z) at several strains, g(r_xy) at several z, ψ6(z) against
 strain, layer snapshots coloured by ψ6 and ψ4, a slab coloured by local φ, the φ_l histogram of high-stress
 particles and the σ_xz distribution, q4/q6 and ŵ4/ŵ6 maps, the 3D g(r), S(k), (friction runs) the contact
 network, and the interactive view of the last frame (plots/view.py). For a sweep directory (summary.json): η_r
@@ -20,12 +32,14 @@ from __future__ import annotations
 import base64
 import html
 import json
+import math
 from pathlib import Path
 
 from .errors import InputError
 from .plots import figures
 from .plots.rheology import plot_viscosity_vs_strain
 from .plots.rheometer import rheometer_figures
+from .report_labels import frame_table
 
 CAPTIONS = {
     "viscosity_vs_strain": "Relative viscosity η_r = 1 + σ_xz/(η0 γ̇) against strain, and its split by force.",
@@ -47,7 +61,16 @@ CAPTIONS = {
                                      "and the ordered fraction (ψ6 > 0.6) of the trajectory frames.",
     "normal_stresses": "Normal stress differences N1 = σ_xx − σ_zz, N2 = σ_zz − σ_yy and the particle pressure "
                        "Π = −tr σ/3 split by force, against strain (docs/rheometer.md).",
-    "lissajous": "Lissajous loops of the last cycles: σ_xz against γ (elastic) and against γ̇ (viscous).",
+    "lissajous": "Lissajous loops of the last cycles: σ_xz against γ (elastic) and against γ̇ (viscous), with "
+                 "the first-harmonic fit whose G′ and G″ lead the page.",
+    "oscillation_series": "The oscillation against cycles (t − t0)/T: strain and γ̇/ω, σ_xz with the first-harmonic "
+                          "fit over the analysed cycles (grey: the transient left out), and G′, G″ of each cycle.",
+    "controlled_rate": "Stress control: the rate the controller chose against strain, with ⟨γ̇⟩ ± s.e. over the "
+                       "averaged window (after the rate's transient), and σ_xz against the held σ*.",
+}
+CAPTIONS_BY_MODE = {
+    ("stress", "viscosity_vs_strain"): "Row-by-row η_r = 1 + σ_xz/(η0 γ̇) against strain (biased by the rate's "
+                                       "fluctuations: the page's η_r is 1 + σ*/(η0⟨γ̇⟩)), and its split by force.",
 }
 
 
@@ -68,11 +91,35 @@ def _linspace(a, b, n):
     return [a + (b - a) * k / max(n - 1, 1) for k in range(n)]
 
 
-def run_figures(run_dir: Path, out: Path) -> dict[str, Path]:
+def _shear(run_dir: Path):
+    from .config import RunConfig
+
+    cfg = run_dir / "config.toml"
+    return RunConfig.load(cfg).shear if cfg.is_file() else None
+
+
+def frame_cycles(run_dir: Path, frames, frequency: float) -> list[float]:
+    """The cycles (t − t0)/T of trajectory frames, from thermo.csv's step and time columns (the clock of
+    analysis.rheometer.cycles_elapsed)."""
+    import numpy as np
+
+    from .analysis.rheometer import cycles_elapsed
+    from .io.thermo import read_thermo
+
+    t = read_thermo(run_dir / "thermo.csv")
+    cyc = cycles_elapsed(t["time"], frequency)
+    return [float(np.interp(f.step, t["step"], cyc)) for f in frames]
+
+
+def run_figures(run_dir: Path, out: Path, summary: dict | None = None) -> dict[str, Path]:
+    """The figures of a run directory, for its shear mode; ``summary``: its rheometer summary when computed."""
     out.mkdir(parents=True, exist_ok=True)
     figs: dict[str, Path] = {}
-    figs["viscosity_vs_strain"] = plot_viscosity_vs_strain(run_dir, out / "viscosity_vs_strain.png")
-    figs.update(rheometer_figures(run_dir, out))
+    shear = _shear(run_dir)
+    oscillating = shear is not None and shear.mode == "oscillatory"
+    if not oscillating:  # σ/γ̇ of an oscillation divides by a rate that passes through zero
+        figs["viscosity_vs_strain"] = plot_viscosity_vs_strain(run_dir, out / "viscosity_vs_strain.png")
+    figs.update(rheometer_figures(run_dir, out, summary))
     traj = run_dir / "trajectory.gsd"
     frames = _pick_frames(traj) if traj.exists() else []
     if frames:
@@ -80,7 +127,10 @@ def run_figures(run_dir: Path, out: Path) -> dict[str, Path]:
         figs["density_profiles"] = figures.density_profiles(frames, out / "density_profiles.png")
         figs["inlayer_gr"] = figures.inlayer_gr(last, out / "inlayer_gr.png")
         if len(frames) > 1:
-            figs["psi6_vs_strain"] = figures.psi6_vs_strain(_pick_frames(traj, 12), out / "psi6_vs_strain.png")
+            series = _pick_frames(traj, 12)
+            clock = dict(clock=frame_cycles(run_dir, series, shear.frequency),
+                         clock_label="cycles (t − t0)/T") if oscillating else {}
+            figs["psi6_vs_strain"] = figures.psi6_vs_strain(series, out / "psi6_vs_strain.png", **clock)
         figs["layer_snapshots"] = figures.layer_snapshots(last, out / "layer_snapshots.png")
         figs["local_phi_snapshot"] = figures.local_phi_snapshot(last, out / "local_phi_snapshot.png")
         for name, fn in (("stress_localisation", figures.stress_localisation),
@@ -181,16 +231,140 @@ def run_answer(run_dir: Path) -> dict:
         ans.setdefault("phi", cfg.system.volume_fraction)
         ans.update(rate=cfg.shear.rate, peclet=cfg.peclet, integrator=cfg.run.integrator, engine=cfg.run.engine,
                    friction=cfg.model.friction, timestep=cfg.run.timestep)
+    ans["mode"] = cfg.shear.mode if cfg is not None else "rate"
+    if ans["mode"] != "rate" and len(thermo.get("strain", [])):
+        ans.update(mode_answer(run_dir, cfg, thermo))
     return ans
+
+
+def _peclet(cfg, rate: float) -> float:
+    """Pe = 6π η0 a³ γ̇/kT at ``rate`` (config.RunConfig.peclet's rule at another rate)."""
+    kT = cfg.model.kT if cfg.model.kT > 0 else 1.0
+    return 6.0 * math.pi * cfg.model.solvent_viscosity * 0.125 * rate / kT
+
+
+def mode_answer(run_dir: Path, cfg, thermo: dict) -> dict:
+    """The answer of an oscillatory or stress-controlled run: analysis.rheometer.rheometer_summary (what
+    ``densesusp analyze`` writes as summary.json's ``rheometer``), the mode's settings and, under stress control,
+    the steady test of the rate over the window its mean uses."""
+    import numpy as np
+
+    from .analysis.rheology import steady_state_start
+    from .analysis.rheometer import rheometer_summary
+    from .analysis.steady import steady_test
+
+    sh = cfg.shear
+    rh = rheometer_summary(run_dir)
+    out: dict = {"rheometer": rh}
+    if sh.mode == "oscillatory":
+        peak = sh.strain_amplitude * sh.frequency
+        t = np.asarray(thermo["time"], dtype=float)
+        out.update(strain_amplitude=sh.strain_amplitude, frequency=sh.frequency, period=2 * math.pi / sh.frequency,
+                   peak_rate=peak, peclet=_peclet(cfg, peak),
+                   cycles_run=float((t[-1] - t[0]) * sh.frequency / (2 * math.pi)) if len(t) > 1 else 0.0)
+    elif sh.mode == "stress":
+        sc = rh.get("stress_control", {})
+        rate = np.asarray(thermo["rate"], dtype=float) if "rate" in thermo else np.zeros(0)
+        out.update(target_stress=sh.stress, response_time=sh.response_time, start_rate=sh.rate)
+        if "rate" in sc:
+            out["peclet"] = _peclet(cfg, sc["rate"]["mean"])
+            test = steady_test(rate, len(rate) - steady_state_start(rate))
+            out.update(rate_steady=test["steady"], rate_steady_reason=test["reason"])
+    return out
+
+
+def headline(ans: dict) -> dict:
+    """The numbers a run's page leads with, by mode, as {name: value} (what the page shows and its JSON holds)."""
+    mode = ans.get("mode", "rate")
+    if mode == "oscillatory":
+        o = ans.get("rheometer", {}).get("oscillatory", {})
+        if "G1_loss" not in o:
+            return {}
+        out = {k: o[k]["mean"] for k in ("G1_storage", "G1_loss", "dynamic_viscosity", "G3_storage", "G3_loss",
+                                         "I3_over_I1")}
+        out.update({f"{k}_sem": o[k]["sem"] for k in ("G1_storage", "G1_loss", "dynamic_viscosity")})
+        out.update(strain_amplitude=o["strain_amplitude"], frequency=o["frequency"])
+        return out
+    if mode == "stress":
+        sc = ans.get("rheometer", {}).get("stress_control", {})
+        if "rate" not in sc:
+            return {}
+        eta = sc["viscosity"]
+        return {"rate": sc["rate"]["mean"], "rate_sem": sc["rate"]["sem"], "target_stress": sc["target_stress"],
+                "viscosity": eta["mean"], "eta_r": 1.0 + eta["mean"], "eta_r_sem": eta["sem"]}
+    if "eta_r" in ans:
+        return {"eta_r": ans["eta_r"], "eta_r_sem": ans["eta_r_sem"]}
+    return {}
 
 
 def _num(v, fmt=".4g") -> str:
     return "—" if v is None or (isinstance(v, float) and v != v) else format(v, fmt)
 
 
+def _pm(stat: dict, fmt: str = ".4g") -> str:
+    return f"{_num(stat.get('mean'), fmt)} ± {_num(stat.get('sem'), '.2g')}"
+
+
+def _oscillatory_lead(ans: dict) -> str:
+    o = ans.get("rheometer", {}).get("oscillatory", {})
+    if "G1_loss" not in o:
+        return f'<p class="lead warn">no moduli: {html.escape(str(o.get("error", "no oscillation analysed")))}</p>'
+    g1, g2, eta = o["G1_storage"], o["G1_loss"], o["dynamic_viscosity"]
+    lead = (f'<p class="lead">G′ = <b data-g1-storage="{g1["mean"]:.6g}">{_pm(g1)}</b>, '
+            f'G″ = <b data-g1-loss="{g2["mean"]:.6g}">{_pm(g2)}</b> kT/d³; '
+            f'η′ = G″/ω = <b data-eta-prime="{eta["mean"]:.6g}">{_pm(eta)}</b> η0 (particle part)</p>')
+    lead += (f'<p class="lead">at γ0 = {o["strain_amplitude"]:.4g}, ω = {o["frequency"]:g} rad/τ: '
+             f'{o["cycles_used"]} of {o["cycles_total"]} whole cycles analysed ({o["transient_cycles"]} transient '
+             f'left out); harmonics: G′_3 = {_pm(o["G3_storage"], ".3g")}, G″_3 = {_pm(o["G3_loss"], ".3g")}, '
+             f'I3/I1 = {_pm(o["I3_over_I1"], ".3g")}</p>')
+    if not math.isfinite(g2["sem"]):
+        lead += ('<p class="warn">one cycle analysed: no error estimate (run more cycles, shear.cycles)</p>')
+    return lead
+
+
+def _stress_lead(ans: dict) -> str:
+    sc = ans.get("rheometer", {}).get("stress_control", {})
+    if "rate" not in sc:
+        return f'<p class="lead warn">no controlled rate: {html.escape(str(sc.get("error", "no samples")))}</p>'
+    r, eta = sc["rate"], sc["viscosity"]
+    steady = "steady" if ans.get("rate_steady") else f"NOT steady: {ans.get('rate_steady_reason', '')}"
+    lead = (f'<p class="lead">⟨γ̇⟩ = <b data-rate="{r["mean"]:.6g}">{_pm(r)}</b> /τ at the held σ* = '
+            f'{sc["target_stress"]:g} kT/d³ (⟨σ_xz⟩ = {_pm(sc["sigma_xz"])}): η<sub>r</sub> = 1 + σ*/(η0⟨γ̇⟩) = '
+            f'<b data-eta-r="{1 + eta["mean"]:.6g}">{_num(1 + eta["mean"])} ± {_num(eta["sem"], ".2g")}</b></p>')
+    lead += (f'<p class="lead">averaged from strain {sc["steady_state_strain"]:.3g} (the rate\'s transient cut, MSER) '
+             f'<span class="{"ok" if ans.get("rate_steady") else "warn"}">({html.escape(steady)})</span>; '
+             f'particle part σ*/(η0⟨γ̇⟩) = <span data-viscosity="{eta["mean"]:.6g}">{_num(eta["mean"])}</span></p>')
+    return lead
+
+
+def _facts(ans: dict) -> list:
+    mode = ans.get("mode", "rate")
+    common = [("N", ans.get("n")), ("φ", _num(ans.get("phi"), ".4g"))]
+    if mode == "oscillatory":
+        own = [("mode", "oscillatory shear"), ("γ0", _num(ans.get("strain_amplitude"), "g")),
+               ("ω (rad/τ)", _num(ans.get("frequency"), "g")), ("period (τ)", _num(ans.get("period"), ".4g")),
+               ("peak rate γ0ω", _num(ans.get("peak_rate"), ".4g")), ("Pe at the peak rate", _num(ans.get("peclet"), ".3g")),
+               ("cycles run", _num(ans.get("cycles_run"), ".3g"))]
+    elif mode == "stress":
+        own = [("mode", "stress control"), ("σ* (kT/d³)", _num(ans.get("target_stress"), "g")),
+               ("τ_c (τ)", _num(ans.get("response_time"), "g")), ("starting rate", _num(ans.get("start_rate"), "g")),
+               ("Pe at ⟨γ̇⟩", _num(ans.get("peclet"), ".3g")), ("strain reached", _num(ans.get("strain"), ".4g"))]
+    else:
+        own = [("γ̇", _num(ans.get("rate"), "g")), ("Pe", _num(ans.get("peclet"), ".3g")),
+               ("strain reached", _num(ans.get("strain"), ".4g"))]
+    rest = [("integrator", ans.get("integrator")), ("engine", ans.get("engine")), ("friction", ans.get("friction")),
+            ("Δt", _num(ans.get("timestep"), "g"))]
+    return [(k, v) for k, v in common + own + rest if v is not None]
+
+
 def answer_html(ans: dict) -> str:
-    """The lead block of a run's page."""
-    if "eta_r" in ans:
+    """The lead block of a run's page: the mode's answer, the structure of the last frame, the settings."""
+    mode = ans.get("mode", "rate")
+    if mode == "oscillatory":
+        lead = _oscillatory_lead(ans)
+    elif mode == "stress":
+        lead = _stress_lead(ans)
+    elif "eta_r" in ans:
         lo, hi = ans["window"]
         steady = ("steady" if ans["steady"] else f"NOT steady: {ans['steady_reason']}")
         lead = (f'<p class="lead">η<sub>r</sub> = <b data-eta-r="{ans["eta_r"]:.6g}">{_num(ans["eta_r"])} ± '
@@ -204,11 +378,10 @@ def answer_html(ans: dict) -> str:
         lead += (f'<p class="lead">ordered fraction (ψ6 &gt; 0.6) <b>{_num(ans["ordered_fraction"], ".3f")}</b>; '
                  f'{layers} (ρ(z) contrast {_num(ans["layer_contrast"], ".2f")}) at γ = {ans["frame_strain"]:.3g}'
                  '</p>')
-    facts = [("N", ans.get("n")), ("φ", _num(ans.get("phi"), ".4g")), ("γ̇", _num(ans.get("rate"), "g")),
-             ("Pe", _num(ans.get("peclet"), ".3g")), ("integrator", ans.get("integrator")),
-             ("engine", ans.get("engine")), ("friction", ans.get("friction")),
-             ("Δt", _num(ans.get("timestep"), "g")), ("strain reached", _num(ans.get("strain"), ".4g"))]
-    return lead + _keyvalue([(k, v) for k, v in facts if v is not None])
+    head = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in headline(ans).items()}
+    data = json.dumps({"mode": mode, "headline": head}).replace("</", "<\\/")
+    return (lead + _keyvalue(_facts(ans)) +
+            f'<script type="application/json" id="ds-answer">{data}</script>')
 
 
 def _keyvalue(items) -> str:
@@ -246,6 +419,9 @@ table {{ border-collapse: collapse; font-size: 0.85em; }} td, th {{ border: 1px 
 .kv {{ display: grid; grid-template-columns: repeat(auto-fill, minmax(210px, 1fr)); gap: 2px 1em;
       font-size: 0.9em; margin: 0.8em 0; }} .kv .k {{ color: #666; }}
 section.answer {{ border: 1px solid #cdd; background: #f6fafa; padding: 0.6em 1em; border-radius: 6px; }}
+.frametables {{ display: flex; flex-wrap: wrap; gap: 0.8em 1.5em; align-items: flex-start; }}
+table.frame caption {{ text-align: left; font-weight: 600; padding: 2px 0; }}
+table.frame td.v {{ text-align: right; font-variant-numeric: tabular-nums; }} table.frame td.u {{ color: #666; }}
 pre {{ background: #f6f6f6; padding: 0.8em; font-size: 0.8em; overflow-x: auto; }}
 </style></head><body>
 <h1>densesusp report: {title}</h1>
@@ -280,6 +456,7 @@ def write_report(directory: str | Path, out: str | Path | None = None, view: boo
     fig_dir = directory / "report"
     tables = view_html = ""
     notes: list[str] = []
+    mode = "rate"
     if (directory / "summary.json").exists() and (directory / "points").exists():
         figs, rows, ens = sweep_figures(directory, fig_dir)
         answer = "<h2>Answer: one row per point (mean ± s.e. over the seeds)</h2>" + _table(ens, SWEEP_KEYS)
@@ -289,15 +466,16 @@ def write_report(directory: str | Path, out: str | Path | None = None, view: boo
         view_dir = next((directory / "points" / r["point"] for r in sorted(rows, key=lambda r: -r["rate"])
                          if not r["friction"]), None)
     elif (directory / "thermo.csv").exists():
-        figs = run_figures(directory, fig_dir)
+        ans = run_answer(directory)
+        figs = run_figures(directory, fig_dir, ans.get("rheometer"))
         notes = run_notes(directory)
-        answer = answer_html(run_answer(directory))
+        answer = answer_html(ans)
+        mode = ans["mode"]
         config_text = (directory / "config.toml").read_text() if (directory / "config.toml").exists() else ""
         summary = directory / "analysis" / "summary.json"
         if summary.exists():
             last = json.loads(summary.read_text()).get("last", {})
-            tables = "<h2>Last analysed frame (densesusp analyze)</h2>" + _keyvalue(
-                [(k, f"{v:.4g}" if isinstance(v, float) else v) for k, v in last.items() if not isinstance(v, list)])
+            tables = "<h2>Last analysed frame (densesusp analyze)</h2>" + frame_table(last)
         title = f"run {directory.name}"
         view_dir = directory
     else:
@@ -310,7 +488,8 @@ def write_report(directory: str | Path, out: str | Path | None = None, view: boo
     parts = [f'<p class="warn">note: {html.escape(n)}</p>' for n in notes]
     for name, path in figs.items():
         base = name.replace("_friction", "")
-        caption = CAPTIONS.get(base, name) + (" (frictional point)" if name.endswith("_friction") else "")
+        caption = CAPTIONS_BY_MODE.get((mode, base), CAPTIONS.get(base, name))
+        caption += " (frictional point)" if name.endswith("_friction") else ""
         parts.append(f"<figure>{_img(path)}<figcaption>{html.escape(caption)}</figcaption></figure>")
     page = PAGE.format(title=html.escape(title), answer=answer, tables=tables, figures="\n".join(parts),
                        view=view_html, config=html.escape(config_text))

@@ -85,6 +85,21 @@ def normal_stress_summary(thermo, window: float = 5.0, n_blocks: int = 10) -> di
     return out
 
 
+def cycle_origin(time) -> float:
+    """The start of the first cycle of sampled ``time``: one sample spacing before the first sample (samples stand
+    for the interval ending at them). Cycle k of period T holds t in (t0 + kT, t0 + (k+1)T]."""
+    t = np.asarray(time, dtype=float)
+    t = t[np.isfinite(t)]
+    spacing = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    return float(t[0]) - spacing
+
+
+def cycles_elapsed(time, frequency: float) -> np.ndarray:
+    """(t − t0)/T, T = 2π/ω: the cycles since the oscillation's first cycle began (:func:`cycle_origin`)."""
+    t = np.asarray(time, dtype=float)
+    return (t - cycle_origin(t)) * frequency / (2.0 * math.pi)
+
+
 def _cycle_fit(t, y, omega: float) -> np.ndarray:
     """Least-squares [mean, p1, q1, …, p_H, q_H] of ``y`` on sin nωt, cos nωt, n ≤ HARMONICS."""
     cols = [np.ones_like(t)]
@@ -99,7 +114,8 @@ def oscillatory_moduli(time, stress, strain, frequency: float, transient_cycles:
     """G′, G″ (n = 1) and G′_3, G″_3 over whole cycles after ``transient_cycles`` (default: a quarter of them,
     at least one when there are two or more); ``parts``: {name: σ_xz of one force} moduli of each part (n = 1).
 
-    Returns {"cycles_used", "transient_cycles", "strain_amplitude", "G1_storage", "G1_loss", "G3_storage",
+    Returns {"cycles_used", "transient_cycles", "strain_amplitude", "strain_mean", "strain_phase" (γ_m, φ of
+    γ = γ_m + γ0 sin(ω(t − t0) + φ), t0 = :func:`cycle_origin`), "G1_storage", "G1_loss", "G3_storage",
     "G3_loss", "I3_over_I1", "dynamic_viscosity", "mean_stress", "per_cycle": {…}, "parts": {…}}: each modulus a
     {"mean", "sem"} over the cycles used.
     """
@@ -115,7 +131,7 @@ def oscillatory_moduli(time, stress, strain, frequency: float, transient_cycles:
         raise ValueError("oscillatory_moduli: fewer than two samples")
     spacing = float(np.median(np.diff(t)))
     # samples stand for the interval ending at them: cycle k holds t in (t0 + kT, t0 + (k+1)T]
-    t0 = float(t[0]) - spacing
+    t0 = cycle_origin(t)
     # a cycle is whole when it ends before the next sample would have been taken: a run of `cycles` periods has its
     # step count rounded and its last sample up to sample_every − 1 steps before its end
     n_cycles = int(math.floor((t[-1] + spacing - t0) / period * (1 - 1e-12)))
@@ -158,6 +174,7 @@ def oscillatory_moduli(time, stress, strain, frequency: float, transient_cycles:
     i3 = np.hypot(tot[:, 3], tot[:, 4]) / np.hypot(tot[:, 1], tot[:, 2])
     out = {"frequency": float(frequency), "period": period, "cycles_total": n_cycles,
            "transient_cycles": int(transient_cycles), "cycles_used": len(used), "strain_amplitude": amplitude,
+           "strain_mean": float(gfit[0]), "strain_phase": phase,
            "mean_stress": stat(tot[:, 0]), "G1_storage": stat(tot[:, 1]), "G1_loss": stat(tot[:, 2]),
            "G3_storage": stat(tot[:, 3]), "G3_loss": stat(tot[:, 4]), "I3_over_I1": stat(i3),
            "dynamic_viscosity": stat(tot[:, 2] / frequency),

@@ -21,6 +21,7 @@ from ..analysis.steinhardt import REFERENCE as STEINHARDT_REFERENCE
 from ..analysis.steinhardt import SteinhardtOrder
 from ..analysis.stress import StressLocalisation
 from ..io.thermo import read_thermo
+from .rheology import legend_outside
 
 
 def _plt():
@@ -73,7 +74,7 @@ def inlayer_gr(frame, out: Path) -> Path:
     ax.set_xlabel("r_xy / d")
     ax.set_ylabel("g(r_xy, z)")
     ax.set_title(f"in-layer pair correlation, γ = {frame.strain:.2f}")
-    ax.legend(frameon=False, fontsize=7)
+    legend_outside(ax, fontsize=7)
     return _save(fig, out)
 
 
@@ -86,9 +87,11 @@ def cell_edges(centres) -> np.ndarray:
     return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
 
 
-def psi6_vs_strain(frames, out: Path | None) -> Path:
+def psi6_vs_strain(frames, out: Path | None, clock=None, clock_label: str = "strain γ") -> Path:
     """ψ6(z) against strain as a map (ordered layers appear as bright bands): row k is the frame at strain γ_k,
-    drawn over the cell [midpoint to γ_{k−1}, midpoint to γ_{k+1}], so each strain sits at its cell's centre."""
+    drawn over the cell [midpoint to γ_{k−1}, midpoint to γ_{k+1}], so each strain sits at its cell's centre.
+    ``clock``: the frames' values on another increasing axis (the cycles of an oscillation, whose strain goes back
+    and forth), labelled ``clock_label``."""
     plt = _plt()
     rows, strains, z = [], [], None
     for f in frames:
@@ -96,6 +99,8 @@ def psi6_vs_strain(frames, out: Path | None) -> Path:
         rows.append(np.asarray(o.psi6_z))
         strains.append(f.strain)
         z = np.asarray(o.z)
+    if clock is not None:
+        strains = [float(v) for v in clock]
     width = min(len(r) for r in rows)
     data = np.array([r[:width] for r in rows])
     fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
@@ -103,8 +108,8 @@ def psi6_vs_strain(frames, out: Path | None) -> Path:
                        shading="flat")
     fig.colorbar(im, ax=ax, label="ψ6(z)")
     ax.set_xlabel("z / d")
-    ax.set_ylabel("strain γ")
-    ax.set_title("in-layer hexagonal order against strain")
+    ax.set_ylabel(clock_label)
+    ax.set_title(f"in-layer hexagonal order against {clock_label.split()[0]}")
     return _save(fig, out)
 
 
@@ -229,7 +234,7 @@ def structure_factor(frame, out: Path | None, k_min: float = 2.0, k_max: float =
     ax.set_xlabel("|k| d")
     ax.set_ylabel("S(k)")
     ax.set_title(f"structure factor, γ = {frame.strain:.2f} (crystallinity S_max/N = {sf.crystallinity:.2f})")
-    ax.legend(frameon=False, fontsize=8)
+    legend_outside(ax)
     return _save(fig, out)
 
 
@@ -252,13 +257,13 @@ def stress_localisation(frame, out: Path) -> Path | None:
                     fontsize=8, color="C0")
     a1.set_xlabel("local φ (dotted: the modes)")
     a1.set_ylabel("probability density")
-    a1.legend(frameon=False)
+    legend_outside(a1)
     a2.hist(st.sigma_xz, bins=80, log=True, color="C2")
     a2.axvline(st.threshold, color="k", ls="--", label=f"σ_t = {st.threshold:g}")
     a2.axvline(st.quantile_threshold, color="C3", ls=":", label=f"{st.quantile:.0%} quantile")
     a2.set_xlabel("σ^i_xz (stress × volume, kT units)")
     a2.set_ylabel("count")
-    a2.legend(frameon=False, fontsize=8)
+    legend_outside(a2)
     a1.set_title("local φ (r = 5 d) of all and high-stress particles")
     a2.set_title("per-particle σ_xz (instantaneous, Brownian incl.)")
     return _save(fig, out)
@@ -325,7 +330,7 @@ def stress_through_switch(parent_dir: Path, child_dir: Path, out: Path) -> Path:
     ax.set_xlabel("strain γ")
     ax.set_ylabel("σ_xz without the Brownian virial (bin means)")
     ax.set_title("shear stress through the friction switch")
-    ax.legend(frameon=False)
+    legend_outside(ax)
     return _save(fig, out)
 
 
@@ -334,7 +339,7 @@ def viscosity_vs_peclet(ensemble: list[dict], out: Path | None) -> Path:
     over seeds; one seed: the run's block standard error), and the ordered fraction on the right axis. One series
     per combination of the other axes (friction, φ, any ``sweep.axes`` key); ``ensemble`` rows from sweep.ensemble."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4.8), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(7, 5.6), constrained_layout=True)
     ax2 = ax.twinx()
     series: dict[str, list[dict]] = {}
     for r in ensemble:
@@ -357,7 +362,9 @@ def viscosity_vs_peclet(ensemble: list[dict], out: Path | None) -> Path:
     ax2.set_ylim(0, 1)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, frameon=False, fontsize=7)
+    # below the axes: the right side holds the second axis, and inside it would cover points
+    ax.legend(h1 + h2, l1 + l2, frameon=False, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+              ncol=2)
     seeds = "/".join(str(n) for n in n_seeds)
     ax.set_title(f"viscosity and order against Pe ({seeds} seed(s) per point, ± s.e.)")
     return _save(fig, out)
@@ -416,7 +423,7 @@ def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]],
     ax1.set_yscale("log")
     ax1.set_ylabel("η_r (non-Brownian estimate, strain-bin means)")
     ax1.set_title("viscosity and order against strain")
-    ax1.legend(frameon=False, fontsize=8, ncol=2)
+    legend_outside(ax1)
     ax2.set_xlabel("strain γ")
     ax2.set_ylabel("fraction with ψ6 > 0.6")
     ax2.set_ylim(0, 1)
