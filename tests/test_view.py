@@ -1,5 +1,6 @@
 """The interactive 3D view in a real headless browser: it renders, the colour choice and the threshold change the
-picture, it works without WebGL (canvas fallback), at 108,000 particles, and from the command line."""
+picture, it works without WebGL (canvas fallback), at 108,000 particles, and from the command line; every particle
+fits the canvas from any angle, and the box and the axes are drawn."""
 
 import re
 import subprocess
@@ -106,3 +107,22 @@ def test_view_command(tmp_path, capsys):
     assert "frame 0 of 2" in text and "http" not in text.replace("http-equiv", "")  # nothing fetched
     with pytest.raises(Exception, match=r"--frame 5: .* has 2 frame\(s\)"):
         write_view(run, frame=5)
+
+
+@pytest.mark.parametrize("angles", ["", "&yaw=0.8&pitch=-1.4", "&yaw=2.4&pitch=1.5&renderer=canvas"])
+def test_every_particle_fits_the_view_with_the_box_and_axes(tmp_path, page, angles):
+    """No sphere is cut off at the canvas's edges, from any angle, and the box and the axes are drawn."""
+    dom = _browser(tmp_path, page, "color=psi6" + angles, "--dump-dom").stdout
+    m = re.search(r'data-extent="([^"]+)"', dom)
+    assert m, "the view did not report its extent"
+    x0, x1, y0, y1, w, h = map(float, m.group(1).split(","))
+    assert 0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h, m.group(1)
+    assert max((x1 - x0) / w, (y1 - y0) / h) > 0.35  # fitted, not a speck in the middle
+    assert 'data-box="12:3"' in dom
+
+
+def test_the_axes_are_drawn_in_their_colours(tmp_path, page):
+    img = _screenshot(tmp_path, page, "color=psi6")
+    for rgb in ((0.839, 0.153, 0.157), (0.173, 0.627, 0.173)):  # x flow red, y vorticity green
+        near = np.all(np.abs(img - np.asarray(rgb)) < 0.06, axis=-1).sum()
+        assert near > 30, f"no axis of colour {rgb}"

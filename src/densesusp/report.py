@@ -69,6 +69,9 @@ CAPTIONS = {
                        "averaged window (after the rate's transient), and σ_xz against the held σ*.",
 }
 CAPTIONS_BY_MODE = {
+    ("oscillatory", "normal_stresses"): "Normal stress differences N1 = σ_xx − σ_zz, N2 = σ_zz − σ_yy and the particle "
+                                        "pressure Π = −tr σ/3 split by force, against cycles (docs/rheometer.md).",
+    ("oscillatory", "psi6_vs_strain"): "ψ6(z) against cycles: ordered layers as bright bands.",
     ("stress", "viscosity_vs_strain"): "Row-by-row η_r = 1 + σ_xz/(η0 γ̇) against strain (biased by the rate's "
                                        "fluctuations: the page's η_r is 1 + σ*/(η0⟨γ̇⟩)), and its split by force.",
 }
@@ -396,16 +399,23 @@ def _img(path: Path) -> str:
     return f'<img class="fig" alt="{html.escape(path.stem)}" src="data:image/png;base64,{data}">'
 
 
-def _table(rows: list[dict], keys: list[str]) -> str:
-    head = "".join(f"<th>{html.escape(k)}</th>" for k in keys)
-    body = []
-    for r in rows:
-        cells = []
-        for k in keys:
-            v = r.get(k, "")
-            cells.append(f"<td>{v:.4g}</td>" if isinstance(v, float) else f"<td>{html.escape(str(v))}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return f'<div class="scroll"><table><tr>{head}</tr>{"".join(body)}</table></div>'
+def _cell(r: dict, key) -> str:
+    """One table cell: a value, or ``mean ± sem`` for a (mean key, sem key) pair."""
+    if isinstance(key, tuple):
+        m, e = r.get(key[0]), r.get(key[1])
+        return "" if m is None else f"{_num(m)} ± {_num(e, '.2g')}"
+    v = r.get(key, "")
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return _num(v) if isinstance(v, float) else str(v)
+
+
+def _table(rows: list[dict], columns) -> str:
+    """An HTML table of ``rows``; ``columns`` [(header, key or (mean key, sem key)), ...]."""
+    head = "".join(f"<th>{html.escape(h)}</th>" for h, _ in columns)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(_cell(r, k))}</td>" for _, k in columns) + "</tr>"
+                   for r in rows)
+    return f'<div class="scroll"><table><tr>{head}</tr>{body}</table></div>'
 
 
 PAGE = """<!doctype html>
@@ -444,10 +454,13 @@ window.addEventListener("load", function () {{
 """
 
 
-SWEEP_KEYS = ["point", "n_seeds", "peclet", "eta_r_mean", "eta_r_sem", "ordered_fraction_mean",
-              "ordered_fraction_sem", "steady"]
-RUN_TABLE_KEYS = ["point", "seed", "peclet", "strain_reached", "eta_r_mean", "eta_r_sem",
-                  "viscosity_nonbrownian_mean", "ordered_fraction", "steady", "steady_reason"]
+SWEEP_COLUMNS = [("point", "point"), ("seeds", "n_seeds"), ("Pe", "peclet"),
+                 ("η_r = 1 + σ_xz/(η0 γ̇)", ("eta_r_mean", "eta_r_sem")),
+                 ("ordered fraction (ψ6 > 0.6)", ("ordered_fraction_mean", "ordered_fraction_sem")),
+                 ("steady", "steady")]
+RUN_COLUMNS = [("point", "point"), ("seed", "seed"), ("Pe", "peclet"), ("strain reached", "strain_reached"),
+               ("η_r", ("eta_r_mean", "eta_r_sem")), ("η_r − 1 without the Brownian virial", "viscosity_nonbrownian_mean"),
+               ("ordered fraction", "ordered_fraction"), ("steady", "steady"), ("why not steady", "steady_reason")]
 
 
 def write_report(directory: str | Path, out: str | Path | None = None, view: bool = True) -> Path:
@@ -459,8 +472,9 @@ def write_report(directory: str | Path, out: str | Path | None = None, view: boo
     mode = "rate"
     if (directory / "summary.json").exists() and (directory / "points").exists():
         figs, rows, ens = sweep_figures(directory, fig_dir)
-        answer = "<h2>Answer: one row per point (mean ± s.e. over the seeds)</h2>" + _table(ens, SWEEP_KEYS)
-        tables = "<h2>Every run</h2>" + _table(rows, [k for k in RUN_TABLE_KEYS if any(k in r for r in rows)])
+        answer = "<h2>Answer: one row per point (mean ± s.e. over the seeds)</h2>" + _table(ens, SWEEP_COLUMNS)
+        tables = "<h2>Every run</h2>" + _table(rows, [(h, k) for h, k in RUN_COLUMNS
+                                                if any((k[0] if isinstance(k, tuple) else k) in r for r in rows)])
         config_text = (directory / "sweep.toml").read_text() if (directory / "sweep.toml").exists() else ""
         title = f"sweep {directory.name}"
         view_dir = next((directory / "points" / r["point"] for r in sorted(rows, key=lambda r: -r["rate"])

@@ -21,7 +21,7 @@ from ..analysis.steinhardt import REFERENCE as STEINHARDT_REFERENCE
 from ..analysis.steinhardt import SteinhardtOrder
 from ..analysis.stress import StressLocalisation
 from ..io.thermo import read_thermo
-from .rheology import legend_outside
+from .rheology import legend_outside, plain_log_labels
 
 
 def _plt():
@@ -285,7 +285,7 @@ def steinhardt_maps(frame, out: Path) -> Path:
     a1.set_ylabel("q6")
     a2.set_xlabel("ŵ4")
     a2.set_ylabel("ŵ6")
-    a1.legend(frameon=False, fontsize=8)
+    legend_outside(a1)
     a1.set_title("Steinhardt q4–q6 (12 nearest neighbours)")
     a2.set_title("Steinhardt ŵ4–ŵ6 (12 nearest neighbours)")
     return _save(fig, out)
@@ -356,6 +356,8 @@ def viscosity_vs_peclet(ensemble: list[dict], out: Path | None) -> Path:
     n_seeds = sorted({int(r["n_seeds"]) for r in ensemble})
     ax.set_xscale("log")
     ax.set_yscale("log")
+    plain_log_labels(ax.xaxis)
+    plain_log_labels(ax.yaxis)
     ax.set_xlabel("Pe = 6π η0 a³ γ̇ / kT")
     ax.set_ylabel("η_r = 1 + σ_xz/(η0 γ̇)")
     ax2.set_ylabel("fraction with ψ6 > 0.6")
@@ -385,18 +387,23 @@ def ordered_fraction_series(traj: Path, max_frames: int = 40) -> tuple[np.ndarra
     return np.asarray(strain), np.asarray(ordered)
 
 
-def strain_binned(strain, values, min_width: float = 0.2, max_bins: int = 100):
-    """Means of ``values`` in strain bins of width max(range/max_bins, min_width): (bin centres, means)."""
+def strain_binned(strain, values, min_width: float = 0.2, max_bins: int = 100, min_bins: int = 10):
+    """Means of ``values`` in strain bins of width max(range/max_bins, min(min_width, range/min_bins)) (a short run
+    still gets ``min_bins`` bins): (mean strain of each bin's samples, means), so every point lies on the data."""
     strain, values = np.asarray(strain, dtype=float), np.asarray(values, dtype=float)
     if len(strain) == 0:
         return strain, values
     lo, hi = strain[0], strain[-1]
-    width = max((hi - lo) / max_bins, min_width)
-    k = np.minimum(((strain - lo) / width).astype(np.int64), max(int((hi - lo) / width), 1) - 1)
-    counts = np.bincount(k)
-    sums = np.bincount(k, weights=values)
+    span = hi - lo
+    if not span > 0:
+        return np.array([strain.mean()]), np.array([values.mean()])
+    width = max(span / max_bins, min(min_width, span / min_bins))
+    n_bins = max(int(span / width), 1)
+    k = np.clip(((strain - lo) / width).astype(np.int64), 0, n_bins - 1)
+    counts = np.bincount(k, minlength=n_bins)
     ok = counts > 0
-    return lo + (np.flatnonzero(ok) + 0.5) * width, sums[ok] / counts[ok]
+    return (np.bincount(k, weights=strain, minlength=n_bins)[ok] / counts[ok],
+            np.bincount(k, weights=values, minlength=n_bins)[ok] / counts[ok])
 
 
 def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]], out: Path) -> Path:
@@ -416,11 +423,13 @@ def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]],
             t = with_nonbrownian_viscosity(read_thermo(run / "thermo.csv"))
             key = "viscosity_nonbrownian" if "viscosity_nonbrownian" in t else "viscosity"
             s_mid, eta = strain_binned(t["strain"], 1.0 + np.asarray(t[key]))
-            ax1.plot(s_mid, np.where(eta > 0, eta, np.nan), style, color=color, lw=1.5, label=f"γ̇ = {rate:g}{tag}")
+            ax1.plot(s_mid, np.where(eta > 0, eta, np.nan), style, color=color, lw=1.5, label=f"γ̇ = {rate:g}{tag}",
+                     marker="o" if len(s_mid) < 30 else None, ms=3)
             s, f = ordered_fraction_series(run / "trajectory.gsd")
             if len(s):
                 ax2.plot(s, f, style, marker="o", ms=3, color=color, label=f"γ̇ = {rate:g}{tag}")
     ax1.set_yscale("log")
+    plain_log_labels(ax1.yaxis)
     ax1.set_ylabel("η_r (non-Brownian estimate, strain-bin means)")
     ax1.set_title("viscosity and order against strain")
     legend_outside(ax1)

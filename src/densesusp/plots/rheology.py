@@ -31,6 +31,19 @@ def robust_ylim(*series, pad: float = 0.3) -> tuple[float, float]:
     return lo - margin, hi + margin
 
 
+def plain_log_labels(axis) -> None:
+    """Tick labels of a log axis as plain numbers (9, 10, 20, 0.3): matplotlib's default writes 9 × 10⁰ and
+    1.0325 × 10¹ when the data span less than a decade. Within a decade the ticks are evenly spaced round numbers
+    (MaxNLocator), over more decades the powers of ten; minor ticks stay unlabelled."""
+    from matplotlib.ticker import FuncFormatter, MaxNLocator, NullFormatter
+
+    lo, hi = sorted(axis.get_view_interval())
+    if lo > 0 and hi / lo < 10:
+        axis.set_major_locator(MaxNLocator(nbins=5))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.4g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
 def legend_outside(ax, **kw):
     """The legend beside the axes (right, top-aligned), never over the data."""
     if not ax.get_legend_handles_labels()[0]:

@@ -29,7 +29,16 @@
   if (opts.color && fields[opts.color]) sel.value = opts.color;
   if (opts.threshold) thr.value = opts.threshold;
   if (opts.network) net.checked = opts.network === "1";
-  var yaw = 0.6, pitch = 0.35, dist = 2.2 * Math.max(L[0], L[1], L[2]), fov = 40 * Math.PI / 180;
+  // the camera looks at the box centre from dist = zoom x the distance at which the box's bounding sphere (corners
+  // plus one particle radius) fits the narrower field of view, so no particle of the box is cut off at any angle
+  var yaw = 0.6, pitch = 0.35, zoom = 1.0, dist = 1.0, fov = 40 * Math.PI / 180;
+  var Rbound = 0.5 * Math.sqrt(L[0] * L[0] + L[1] * L[1] + L[2] * L[2]) + radius;
+  if (opts.yaw) yaw = parseFloat(opts.yaw) || 0;
+  if (opts.pitch) pitch = Math.max(-1.55, Math.min(1.55, parseFloat(opts.pitch) || 0));
+  function fitDistance(aspect) {
+    var half = Math.min(fov / 2, Math.atan(aspect * Math.tan(fov / 2)));
+    return 1.04 * Rbound / Math.sin(half);
+  }
   // viridis, 6 stops
   var stops = [[0.267, 0.005, 0.329], [0.254, 0.265, 0.530], [0.164, 0.471, 0.558], [0.134, 0.659, 0.518],
                [0.478, 0.821, 0.318], [0.993, 0.906, 0.144]];
@@ -110,14 +119,57 @@
     }
     return out;
   }
+  // the box edges and the axes are drawn on a 2D canvas laid over the particles (both renderers)
+  var overlay = document.createElement("canvas");
+  overlay.className = "dsv-overlay";
+  canvas.parentNode.insertBefore(overlay, canvas.nextSibling);
+  var stage = document.createElement("div");
+  stage.className = "dsv-stage";
+  canvas.parentNode.insertBefore(stage, canvas);
+  stage.appendChild(canvas); stage.appendChild(overlay);
   function resize() {
     var w = canvas.clientWidth || 800, h = canvas.clientHeight || 600;
     if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
+    if (overlay.width !== w || overlay.height !== h) { overlay.width = w; overlay.height = h; }
+  }
+  var hx = 0.5 * L[0], hy = 0.5 * L[1], hz = 0.5 * L[2];
+  var corners = [[-hx, -hy, -hz], [hx, -hy, -hz], [hx, hy, -hz], [-hx, hy, -hz],
+                 [-hx, -hy, hz], [hx, -hy, hz], [hx, hy, hz], [-hx, hy, hz]];
+  var edges = [[0, 1], [1, 2], [2, 3], [3, 0], [4, 5], [5, 6], [6, 7], [7, 4], [0, 4], [1, 5], [2, 6], [3, 7]];
+  var axes = [{d: [1, 0, 0], name: "x flow", color: "#d62728"}, {d: [0, 1, 0], name: "y vorticity", color: "#2ca02c"},
+              {d: [0, 0, 1], name: "z gradient", color: "#1f77b4"}];
+  function drawFrame(m, f, w, h) {
+    var g = overlay.getContext("2d"), ax = 0.3 * Math.min(L[0], L[1], L[2]);
+    function screen(p) { var e = project(m, p[0], p[1], p[2]); return [w / 2 + e[0] * f / -e[2] * h / 2, h / 2 - e[1] * f / -e[2] * h / 2]; }
+    g.clearRect(0, 0, w, h);
+    g.strokeStyle = "rgba(60,60,60,0.8)"; g.lineWidth = 1.2; g.beginPath();
+    edges.forEach(function (e) { var a = screen(corners[e[0]]), b = screen(corners[e[1]]); g.moveTo(a[0], a[1]); g.lineTo(b[0], b[1]); });
+    g.stroke();
+    var o = screen(corners[0]);
+    g.font = "bold 13px system-ui, sans-serif"; g.lineWidth = 3;
+    axes.forEach(function (a) {
+      var c = corners[0], tip = screen([c[0] + ax * a.d[0], c[1] + ax * a.d[1], c[2] + ax * a.d[2]]);
+      g.strokeStyle = a.color; g.fillStyle = a.color; g.beginPath(); g.moveTo(o[0], o[1]); g.lineTo(tip[0], tip[1]); g.stroke();
+      g.save(); g.lineWidth = 4; g.strokeStyle = "rgba(255,255,255,0.9)"; g.strokeText(a.name, tip[0] + 4, tip[1] - 4); g.restore();
+      g.fillText(a.name, tip[0] + 4, tip[1] - 4);
+    });
+    g.fillStyle = "#333"; g.fillText("box " + L.map(function (v) { return v.toPrecision(4); }).join(" × ") + " d", 8, h - 8);
+  }
+  function extent(m, f, w, h) { // the particles' projected discs, in pixels: [xmin, xmax, ymin, ymax]
+    var out = [Infinity, -Infinity, Infinity, -Infinity];
+    for (var i = 0; i < N; i++) {
+      var e = project(m, centred[3 * i], centred[3 * i + 1], centred[3 * i + 2]), s = f / -e[2] * h / 2;
+      var x = w / 2 + e[0] * s, y = h / 2 - e[1] * s, r = radius * s;
+      out[0] = Math.min(out[0], x - r); out[1] = Math.max(out[1], x + r); out[2] = Math.min(out[2], y - r); out[3] = Math.max(out[3], y + r);
+    }
+    return out;
   }
   function draw() {
     var t0 = performance.now();
     resize();
-    var w = canvas.width, h = canvas.height, m = viewMatrix(), f = 1 / Math.tan(fov / 2), aspect = w / h;
+    var w = canvas.width, h = canvas.height, f = 1 / Math.tan(fov / 2), aspect = w / h;
+    dist = zoom * fitDistance(aspect);
+    var m = viewMatrix();
     if (gl) {
       gl.viewport(0, 0, w, h); gl.clearColor(1, 1, 1, 1); gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
       var locP = gl.getAttribLocation(prog, "p"), locC = gl.getAttribLocation(prog, "c");
@@ -166,6 +218,9 @@
         g.stroke();
       }
     }
+    drawFrame(m, f, w, h);
+    root.setAttribute("data-extent", extent(m, f, w, h).map(function (v) { return v.toFixed(1); }).join(",") + "," + w + "," + h);
+    root.setAttribute("data-box", edges.length + ":" + axes.length);
     root.setAttribute("data-rendered", rendererName + ":" + nVisible);
     root.setAttribute("data-draw-ms", (performance.now() - t0).toFixed(0));
   }
@@ -179,11 +234,11 @@
     yaw += 0.01 * (e.clientX - drag[0]); pitch = Math.max(-1.55, Math.min(1.55, pitch + 0.01 * (e.clientY - drag[1])));
     drag = [e.clientX, e.clientY]; redraw();
   });
-  canvas.addEventListener("wheel", function (e) { e.preventDefault(); dist *= Math.exp(0.001 * e.deltaY); redraw(); }, {passive: false});
+  canvas.addEventListener("wheel", function (e) { e.preventDefault(); zoom *= Math.exp(0.001 * e.deltaY); redraw(); }, {passive: false});
   sel.addEventListener("change", function () { recolor(); redraw(); });
   thr.addEventListener("input", function () { recolor(); redraw(); });
   net.addEventListener("change", redraw);
-  root.querySelector(".dsv-reset").addEventListener("click", function () { yaw = 0.6; pitch = 0.35; dist = 2.2 * Math.max(L[0], L[1], L[2]); redraw(); });
+  root.querySelector(".dsv-reset").addEventListener("click", function () { yaw = 0.6; pitch = 0.35; zoom = 1.0; redraw(); });
   if (!bonds) net.parentNode.style.display = "none";
   recolor();
   draw();

@@ -2,7 +2,9 @@
 writes RUN/view.html; the report embeds the same view of the last frame.
 
 The page draws every particle as a shaded sphere of the true diameter (WebGL point sprites; a canvas-2D renderer
-when WebGL is missing), rotates with the mouse, zooms with the wheel, and colours by a per-particle field:
+when WebGL is missing) inside the box's edges, with the axes (x flow, y vorticity, z gradient) at a corner and the
+box's size; the camera starts at the distance where the box's bounding sphere fits the view, so no particle is cut
+off at any angle. It rotates with the mouse, zooms with the wheel, and colours by a per-particle field:
 
 - ψ6, ψ4: in-layer bond order (analysis/bond_order.py), the paper's Figs. 3c, 5, 6;
 - local φ: volume fraction within 5 d (analysis/local_density.py), Fig. 7;
@@ -11,7 +13,10 @@ when WebGL is missing), rotates with the mouse, zooms with the wheel, and colour
 
 A threshold (a quantile of the chosen field) shows only the particles above it (e.g. the top 1 % in σ_xz), and the
 contact network (bonds between shown particles) can be drawn. Options in the URL hash select the start
-(``view.html#color=sigma_xz&threshold=0.99&network=1``; ``renderer=canvas`` forces the fallback).
+(``view.html#color=sigma_xz&threshold=0.99&network=1``; ``yaw=…&pitch=…`` the camera angles in radians;
+``renderer=canvas`` forces the fallback). The page states what it drew in attributes of ``#dsv-root``:
+``data-rendered`` (renderer:particles shown), ``data-extent`` (the particles' projected extent in pixels and the
+canvas size), ``data-box`` (box edges:axes).
 Data are float32 arrays, base64-packed in the page: 108,000 particles with five fields make ≈ 4.6 MB.
 """
 
@@ -96,7 +101,9 @@ STYLE = """<style>
 .dsv-controls {{ display: flex; flex-wrap: wrap; gap: 0.4em 1.2em; align-items: center; margin: 0.4em 0; }}
 .dsv-bar .grad {{ display: inline-block; width: 120px; height: 10px; margin: 0 4px; vertical-align: middle;
   background: linear-gradient(to right, #440154, #414487, #2a788e, #22a884, #7ad151, #fde725); }}
-.dsv-help {{ font-size: 0.8em; color: #666; }}
+.dsv-help {{ font-size: 0.8em; color: #666; }} .dsv-stage {{ position: relative; }}
+.dsv-stage canvas.dsv-overlay {{ position: absolute; left: 0; top: 0; border-color: transparent; background: transparent;
+  pointer-events: none; }}
 </style>"""
 
 
