@@ -43,7 +43,8 @@ def test_compute_accepts_frame_gsd_frame_and_box_points_alike():
         assert r.ordered_fraction == 1.0
     d = [ds.DensityProfile().compute(s) for s in (frame, gsd_frame, pair)]
     assert [x.n_layers for x in d] == [12, 12, 12]
-    with pytest.raises(ds.InputError, match="expected a densesusp Frame, a gsd.hoomd.Frame or a \\(box, points\\)"):
+    with pytest.raises(ds.InputError, match="expected a densesusp Frame, a gsd.hoomd.Frame, a freud NeighborQuery or a "
+                                            "\\(box, points\\)"):
         ds.LayerBondOrder().compute("not a frame")
 
 

@@ -10,7 +10,7 @@ The Python API (docs/api.md)::
     ds.run(cfg, "runs/q")                        # prepare, shear; resumes a run directory
     summary = ds.analyze("runs/q")               # every observable; RUN/analysis/summary.json
     rows = ds.run_sweep(sweep_cfg, "runs/s")     # a [sweep] grid with replicas; summary.csv, ensemble.csv
-    order = ds.LayerBondOrder().compute(frame)   # a Frame, a gsd.hoomd.Frame or a (box, points) pair
+    order = ds.LayerBondOrder().compute(frame)   # a Frame, a gsd.hoomd.Frame, a freud NeighborQuery or a (box, points) pair
 
 Names are imported on first use (``import densesusp`` stays fast). Library messages go to the ``logging`` logger
 ``"densesusp"`` (silent unless the application configures logging); the command line prints them.

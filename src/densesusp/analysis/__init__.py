@@ -1,8 +1,8 @@
 """Analysis layer: one freud-style class per observable of shared/MODEL.md ("Observables").
 
 Each class (on :class:`~densesusp.analysis.base.Compute`) is constructed with its parameters, ``compute(system)``
-returns self (a Frame, a gsd.hoomd.Frame or a (box, points) pair), results are read-only attributes guarded before
-a compute, and the equations are in the class's module docstring. :class:`TrajectoryAnalysis` drives a per-frame
+returns self (a Frame, a gsd.hoomd.Frame, a freud NeighborQuery or a (box, points) pair), results are read-only
+attributes guarded before a compute, and the equations are in the class's module docstring. :class:`TrajectoryAnalysis` drives a per-frame
 analysis over a trajectory; :func:`analyze` applies all of them.
 
 The names below are imported on first use (PEP 562), so ``densesusp --help`` does not pay for scipy and freud.

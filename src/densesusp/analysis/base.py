@@ -8,9 +8,14 @@ read-only properties that refuse to be read before a compute, and a trajectory d
 - :class:`Result` is a result slot: declared in the class body (``q6 = Result("per-particle q6 (N)")``), written
   only inside ``_compute`` (``self.q6 = ...``), read as an attribute. :func:`computed` guards a derived property.
 - :func:`as_frame` accepts what freud's ``compute(system)`` accepts: a densesusp ``Frame``, a ``gsd.hoomd.Frame``,
-  or a ``(box, points)`` pair, the points in the HOOMD/freud convention (centred box) and the box a
+  a freud ``NeighborQuery`` (``freud.locality.AABBQuery``, ``LinkCell``: its box and points; the query itself is
+  reused), or a ``(box, points)`` pair, the points in the HOOMD/freud convention (centred box) and the box a
   :class:`~densesusp.box.LeesEdwardsBox`, a ``freud.box.Box``, a GSD box ``[Lx, Ly, Lz, xy, xz, yz]``, three lengths
-  or one (cubic).
+  or one (cubic). A box with xy or yz tilt is refused (the Lees–Edwards box only shears x along z).
+- ``compute`` refuses a keyword its class does not take with one line naming the class and what it takes (not a
+  ``TypeError`` about a private method). Where freud's own ``compute`` takes ``neighbors=`` (RDF3D, SteinhardtOrder,
+  LayerBondOrder, ContactNetwork), ours does too: :func:`neighbor_bonds` reads a ``freud.locality.NeighborList``,
+  a dict of freud query arguments (``{"num_neighbors": 12}``, ``{"r_max": 1.5}``) or an (Nb, 2) array of pairs.
 - :class:`TrajectoryAnalysis` (after MDAnalysis's ``AnalysisBase``): ``run(trajectory, start, stop, step)`` calls
   ``_prepare()``, ``_single_frame(frame)`` for each selected frame and ``_conclude()``; ``frames`` holds the indices.
 """
@@ -28,14 +33,27 @@ from ..errors import InputError, NotComputedError
 from .frame import Frame, frame_from_gsd, gsd_length, read_frames, resolve_trajectory
 
 
+def _from_gsd_box(values) -> LeesEdwardsBox:
+    lx, ly, lz, xy, xz, yz = (float(v) for v in values)
+    if xy != 0 or yz != 0:
+        raise InputError(f"box: xy = {xy:g}, yz = {yz:g}: a Lees–Edwards box shears x along z only (xz tilt); "
+                         "xy and yz must be 0")
+    if lz == 0:
+        raise InputError("box: a 2D box (Lz = 0) is not allowed: the suspension is three-dimensional")
+    return LeesEdwardsBox.from_gsd([lx, ly, lz, xy, xz, yz])
+
+
 def _box_from(box) -> LeesEdwardsBox:
     if isinstance(box, LeesEdwardsBox):
         return box
     if hasattr(box, "Lx") and hasattr(box, "xz"):  # freud.box.Box
-        return LeesEdwardsBox.from_gsd([box.Lx, box.Ly, box.Lz, box.xy, box.xz, box.yz])
-    arr = np.asarray(box, dtype=np.float64).ravel()
+        return _from_gsd_box([box.Lx, box.Ly, box.Lz, box.xy, box.xz, box.yz])
+    try:
+        arr = np.asarray(box, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
     if arr.size == 6:
-        return LeesEdwardsBox.from_gsd(arr)
+        return _from_gsd_box(arr)
     if arr.size in (1, 3):
         lengths = np.broadcast_to(arr, (3,))
         return LeesEdwardsBox(*map(float, lengths))
@@ -49,14 +67,72 @@ def as_frame(system) -> Frame:
         return system
     if hasattr(system, "configuration") and hasattr(system, "particles"):  # gsd.hoomd.Frame
         return frame_from_gsd(system)
+    if hasattr(system, "box") and hasattr(system, "points") and hasattr(system, "query"):  # freud NeighborQuery
+        frame = as_frame((system.box, system.points))
+        frame.cached("aabb", lambda: system)  # reuse the caller's query (same box, same points, same indices)
+        frame.cached("freud_pos", lambda: np.asarray(system.points, dtype=np.float32))
+        return frame
     if isinstance(system, (tuple, list)) and len(system) == 2:
         box = _box_from(system[0])
-        points = np.asarray(system[1], dtype=np.float64)
+        try:
+            points = np.asarray(system[1], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(f"points: expected an (N, 3) array of numbers, got {type(system[1]).__name__}") from None
         if points.ndim != 2 or points.shape[1] != 3:
             raise InputError(f"points: expected an (N, 3) array, got shape {points.shape}")
         return Frame(box.from_gsd_positions(points), box)
-    raise InputError(f"system: expected a densesusp Frame, a gsd.hoomd.Frame or a (box, points) pair, "
-                     f"got {type(system).__name__}")
+    raise InputError(f"system: expected a densesusp Frame, a gsd.hoomd.Frame, a freud NeighborQuery or a (box, points) "
+                     f"pair, got {type(system).__name__}")
+
+
+def neighbor_bonds(frame: Frame, neighbors, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Bonds (i, j) from ``neighbors``: a freud ``NeighborList`` (query point i, point j), a dict of freud query
+    arguments applied to the frame's own points (self excluded), or an (Nb, 2) integer array. ``name`` (the class)
+    goes into the one-line refusal of anything else or of indices outside the frame."""
+    if isinstance(neighbors, dict):
+        args = dict(neighbors)
+        args.setdefault("exclude_ii", True)
+        try:
+            nl = frame.aabb_query().query(frame.freud_positions(), args).toNeighborList()
+        except (TypeError, ValueError, RuntimeError) as exc:
+            raise InputError(f"{name}.compute: neighbors = {neighbors!r} is not a valid freud query "
+                             f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+        i, j = np.asarray(nl.query_point_indices), np.asarray(nl.point_indices)
+    elif hasattr(neighbors, "query_point_indices") and hasattr(neighbors, "point_indices"):  # freud NeighborList
+        i, j = np.asarray(neighbors.query_point_indices), np.asarray(neighbors.point_indices)
+    else:
+        try:
+            pairs = np.asarray(neighbors)
+        except (TypeError, ValueError):
+            pairs = np.zeros((0, 0))
+        if pairs.ndim != 2 or pairs.shape[1] != 2 or not np.issubdtype(pairs.dtype, np.integer):
+            raise InputError(f"{name}.compute: neighbors must be a freud NeighborList, a dict of freud query "
+                             f"arguments or an (Nb, 2) integer array of pairs, got {type(neighbors).__name__}"
+                             + (f" of shape {pairs.shape}" if pairs.ndim else ""))
+        i, j = pairs[:, 0], pairs[:, 1]
+    i, j = i.astype(np.int64), j.astype(np.int64)
+    if len(i) and (min(i.min(), j.min()) < 0 or max(i.max(), j.max()) >= frame.n):
+        raise InputError(f"{name}.compute: neighbors index particles outside 0 … {frame.n - 1} (the system has "
+                         f"{frame.n}); a NeighborList must be built on the same points")
+    return i, j
+
+
+def freud_neighbors(frame: Frame, neighbors, name: str):
+    """``neighbors`` as freud's ``compute(..., neighbors=)`` takes it: a NeighborList or a dict of query arguments as
+    given (checked against the frame), an (Nb, 2) array of pairs as a NeighborList with the Lees–Edwards
+    minimum-image bond vectors (sorted by query point, as freud requires)."""
+    import freud
+
+    if isinstance(neighbors, dict):
+        neighbor_bonds(frame, neighbors, name)  # a bad query is refused here, in one line
+        return dict(neighbors)
+    i, j = neighbor_bonds(frame, neighbors, name)
+    if hasattr(neighbors, "query_point_indices"):
+        return neighbors
+    order = np.lexsort((j, i))
+    i, j = i[order], j[order]
+    vectors = frame.box.minimum_image(frame.positions[j] - frame.positions[i])
+    return freud.locality.NeighborList.from_arrays(frame.n, frame.n, i, j, vectors.astype(np.float32))
 
 
 class Result:
@@ -107,8 +183,21 @@ class Compute:
     """Base of the analysis classes (see the module docstring). Subclasses implement ``_compute(frame, ...)``."""
 
     def compute(self, system, **kwargs):
-        """Compute on ``system`` (Frame, gsd.hoomd.Frame or (box, points)); returns self."""
+        """Compute on ``system`` (Frame, gsd.hoomd.Frame, freud NeighborQuery or (box, points)); returns self."""
+        self._check_keywords(kwargs)
         return self._guarded(self._compute, as_frame(system), **kwargs)
+
+    def _check_keywords(self, kwargs) -> None:
+        """Refuse keywords ``_compute`` does not take, in one line naming the public ``compute`` and what it takes."""
+        params = inspect.signature(self._compute).parameters
+        if any(p.kind == p.VAR_KEYWORD for p in params.values()):
+            return
+        taken = [p for p in list(params)[1:]]
+        unknown = [k for k in kwargs if k not in taken]
+        if unknown:
+            offers = ("system and " + ", ".join(f"{k}=" for k in taken)) if taken else "only system"
+            raise InputError(f"{type(self).__name__}.compute: {'=, '.join(unknown)}= is not accepted (it takes "
+                             f"{offers})")
 
     def _guarded(self, fn, *args, **kwargs):
         """Run ``fn`` with the result slots open for writing; mark the object computed; return self."""

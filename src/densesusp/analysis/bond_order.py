@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Compute, Result, computed
+from .base import Compute, Result, computed, neighbor_bonds
 from .neighbors import layer_pairs, slice_average
 
 
@@ -112,10 +112,18 @@ class LayerBondOrder(Compute):
         sel = rank < n_max
         return i[sel], d[sel], rank[sel]
 
-    def _compute(self, frame) -> None:
+    def _compute(self, frame, neighbors=None) -> None:
+        """``neighbors`` (as freud's Hexatic takes them: a NeighborList, query arguments or (Nb, 2) pairs) replaces
+        the layer-mate bonds of ψ6 and ψ4; the angles are those of the xy parts of the Lees–Edwards minimum-image
+        bond vectors (float64). The coarse-graining shell stays the layer-mates within r_cut."""
         n = frame.n
         shell = layer_pairs(frame, self.r_cut, self.layer_tolerance)
-        if self.mode == "cutoff":
+        if neighbors is not None:
+            i, j = neighbor_bonds(frame, neighbors, "LayerBondOrder")
+            d = frame.box.minimum_image(frame.positions[j] - frame.positions[i])
+            psi6, nb6 = psi_k(i, d[:, 0], d[:, 1], 6, n)
+            psi4, nb4 = psi_k(i, d[:, 0], d[:, 1], 4, n)
+        elif self.mode == "cutoff":
             psi6, nb6 = psi_k(shell.i, shell.d[:, 0], shell.d[:, 1], 6, n)
             psi4, nb4 = psi_k(shell.i, shell.d[:, 0], shell.d[:, 1], 4, n)
         else:

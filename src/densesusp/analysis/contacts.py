@@ -22,7 +22,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .base import Compute, Result, as_frame, computed
+from ..errors import InputError
+from .base import Compute, Result, as_frame, computed, neighbor_bonds
 from .neighbors import sphere_pairs
 
 
@@ -132,9 +133,17 @@ class ContactNetwork(Compute):
     def __init__(self, contact_distance: float | None = 1.0):
         self.contact_distance = contact_distance
 
-    def compute(self, system, contacts=None) -> "ContactNetwork":
-        """Clusters of ``contacts`` (default: the frame's, else pairs closer than contact_distance)."""
-        return self._guarded(self._compute, as_frame(system), contacts)
+    def compute(self, system, contacts=None, neighbors=None) -> "ContactNetwork":
+        """Clusters of ``contacts`` (default: the frame's, else pairs closer than contact_distance); ``neighbors``
+        (as freud's Cluster takes them: a NeighborList, query arguments or (Nb, 2) pairs) are the contacts instead."""
+        frame = as_frame(system)
+        if neighbors is not None:
+            if contacts is not None:
+                raise InputError("ContactNetwork.compute: give contacts= or neighbors=, not both")
+            i, j = neighbor_bonds(frame, neighbors, "ContactNetwork")
+            pairs = np.unique(np.sort(np.stack([i, j], axis=1), axis=1), axis=0) if len(i) else np.zeros((0, 2), int)
+            contacts = pairs[pairs[:, 0] != pairs[:, 1]]
+        return self._guarded(self._compute, frame, contacts)
 
     def _compute(self, frame, contacts=None) -> None:
         n = frame.n

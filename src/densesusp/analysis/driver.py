@@ -80,7 +80,7 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         objs["gr_xy"] = InLayerRDF(r_max=min(gr_r_max, 0.999 * 0.5 * min(box.lx, box.ly)),
                                    layer_tolerance=layer_tolerance).compute(frame)
     if rdf3d:
-        objs["gr3d"] = RDF3D(r_max=min(gr_r_max, 0.9 * half)).compute(frame)
+        objs["gr3d"] = RDF3D(r_max=min(gr_r_max, 0.9 * half), clamp=True).compute(frame)
     if steinhardt:
         objs["steinhardt"] = SteinhardtOrder().compute(frame)
     if frame.n <= STRUCTURE_FACTOR_MAX_N:

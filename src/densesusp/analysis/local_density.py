@@ -18,6 +18,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import find_peaks
 
+from ..errors import InputError
 from .base import Compute, Result
 from .neighbors import sphere_counts
 
@@ -43,6 +44,11 @@ class LocalVolumeFraction(Compute):
         self.bins = PHI_BINS if bins is None else np.asarray(bins, dtype=float)
 
     def _compute(self, frame) -> None:
+        half = 0.5 * min(frame.box.lx, frame.box.ly, frame.box.lz)
+        if self.radius > half:
+            raise InputError(f"LocalVolumeFraction: radius = {self.radius:g} d is more than half the shortest box "
+                             f"length ({frame.box.lx:.4g} × {frame.box.ly:.4g} × {frame.box.lz:.4g} d): pass "
+                             f"radius <= {half:.4g}")
         counts = sphere_counts(frame, self.radius) + 1  # self included
         self.n_local = counts
         self.local_phi = counts * (np.pi / 6.0) / (4.0 / 3.0 * np.pi * self.radius**3)

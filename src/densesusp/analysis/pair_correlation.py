@@ -9,14 +9,17 @@ minimum image) in the whole box,
 r_xy^ij the xy distance under the Lees–Edwards minimum image, r_bin = 0.05 d. It tends to 1 at large r and is 1
 for an ideal gas (the paper's own normalisation tends to ≈ 0.45). 2π r r_bin is the exact annulus area of a bin.
 
-3D: freud.density.RDF on the triclinic freud box (tilt xz = shift/Lz), g(r) → 1.
+3D: freud.density.RDF on the triclinic freud box (tilt xz = shift/Lz), g(r) → 1, over whole bins of the width
+asked for; an r_max beyond what the box allows is refused (or, with ``clamp=True``, lowered with a note), never
+cut silently.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .base import Compute, Result
+from ..errors import InputError
+from .base import Compute, Result, freud_neighbors
 from .neighbors import layer_mate_counts, layer_pairs
 
 
@@ -89,22 +92,59 @@ class InLayerRDF(Compute):
 
 
 class RDF3D(Compute):
-    """3D radial distribution function g(r) via freud.density.RDF on the triclinic freud box."""
+    """3D radial distribution function g(r) via freud.density.RDF on the triclinic freud box.
+
+    Parameters
+    ----------
+    r_max: largest r (d); at most :meth:`largest_r_max` of the box (below half the shortest distance between the
+        box's faces): a larger one is refused, or with ``clamp=True`` lowered to the last whole bin below that
+        limit, and ``note`` says so.
+    bin_width: the bin width (d), kept exactly: r_max used = a whole number of bins.
+    clamp: lower a too large r_max instead of refusing it.
+
+    ``compute(system, neighbors=None)``: freud's ``neighbors`` (a NeighborList, a dict of query arguments, or an
+    (Nb, 2) array of pairs) replaces the default all-pairs-within-r_max query.
+    """
 
     r = Result("Bin centres (d).")
     gr = Result("g(r), → 1 at large r (freud's normalisation: N_query (N − 1)/V per shell).")
+    r_max_used = Result("The r_max of the histogram (d): r_max, or the clamped value.")
+    note = Result("Empty, or the one line saying r_max was clamped (clamp=True).")
 
-    def __init__(self, r_max: float = 5.0, bin_width: float = 0.05):
+    def __init__(self, r_max: float = 5.0, bin_width: float = 0.05, clamp: bool = False):
+        if not (r_max > 0 and bin_width > 0 and bin_width <= r_max):
+            raise InputError(f"RDF3D: need 0 < bin_width <= r_max, got r_max = {r_max!r}, bin_width = {bin_width!r}")
         self.r_max = float(r_max)
         self.bin_width = float(bin_width)
+        self.clamp = bool(clamp)
 
-    def _compute(self, frame) -> None:
+    @staticmethod
+    def largest_r_max(box) -> float:
+        """The largest r_max freud accepts for ``box`` (a LeesEdwardsBox): just below half the shortest
+        distance between opposite faces of the tilted box."""
+        return 0.4999 * min(box.lx, box.ly, box.lz) / float(np.sqrt(1 + box.tilt_factor**2))
+
+    def _compute(self, frame, neighbors=None) -> None:
         import freud
 
+        limit = self.largest_r_max(frame.box)
         nbins = int(round(self.r_max / self.bin_width))
-        box = frame.box
-        r_max = min(self.r_max, 0.4999 * min(box.lx, box.ly, box.lz) / np.sqrt(1 + box.tilt_factor**2))
-        rdf = freud.density.RDF(bins=nbins, r_max=r_max)
-        rdf.compute(frame.aabb_query(), reset=True)
+        note = ""
+        if nbins * self.bin_width > limit:
+            if not self.clamp:
+                raise InputError(f"RDF3D: r_max = {self.r_max:g} is more than this box allows, {limit:.4g} d "
+                                 f"(half the shortest face distance of the {frame.box.lx:.4g} × {frame.box.ly:.4g} × "
+                                 f"{frame.box.lz:.4g} box at tilt {frame.box.tilt_factor:.3g}): pass "
+                                 f"r_max <= {limit:.4g}, or clamp=True")
+            nbins = int(np.floor(limit / self.bin_width))
+            note = (f"RDF3D: r_max {self.r_max:g} d lowered to {nbins * self.bin_width:.4g} d, the last whole "
+                    f"{self.bin_width:g}-bin below the box's limit {limit:.4g} d")
+        if nbins < 1:
+            raise InputError(f"RDF3D: the box allows r_max <= {limit:.4g} d, less than one bin of {self.bin_width:g}")
+        rdf = freud.density.RDF(bins=nbins, r_max=nbins * self.bin_width)
+        nb = None if neighbors is None else freud_neighbors(frame, neighbors, "RDF3D")
+        rdf.compute(frame.aabb_query(), neighbors=nb, reset=True)
         self.r = np.asarray(rdf.bin_centers, dtype=float)
         self.gr = np.asarray(rdf.rdf, dtype=float)
+        self.r_max_used = nbins * self.bin_width
+        self.note = note

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Compute, Result, computed
+from .base import Compute, Result, computed, freud_neighbors
 
 #: reference values (perfect lattices; fcc, hcp with their 12 nearest neighbours; bcc with its first shell of
 #: 8 and with the first two shells, 14 — bcc with 12 depends on tie breaking)
@@ -38,11 +38,16 @@ class SteinhardtOrder(Compute):
     def __init__(self, num_neighbors: int = 12):
         self.num_neighbors = int(num_neighbors)
 
-    def _compute(self, frame) -> None:
+    def _compute(self, frame, neighbors=None) -> None:
+        """``neighbors`` (freud's: a NeighborList, query arguments or (Nb, 2) pairs) replaces the N_b nearest."""
         import freud
 
         aq = frame.aabb_query()
-        nl = aq.query(frame.freud_positions(), dict(num_neighbors=self.num_neighbors, exclude_ii=True)).toNeighborList()
+        if neighbors is None:
+            nl = aq.query(frame.freud_positions(),
+                          dict(num_neighbors=self.num_neighbors, exclude_ii=True)).toNeighborList()
+        else:
+            nl = freud_neighbors(frame, neighbors, "SteinhardtOrder")
         st = freud.order.Steinhardt([4, 6], wl=True, wl_normalize=True)
         st.compute(aq, neighbors=nl)
         w = np.asarray(st.particle_order, dtype=np.float64)

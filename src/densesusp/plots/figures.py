@@ -198,7 +198,7 @@ def pair_correlation_3d(frame, out: Path | None) -> Path:
 
     plt = _plt()
     half = 0.5 * min(frame.box.lx, frame.box.ly, frame.box.lz)
-    g = RDF3D(r_max=min(5.0, 0.9 * half)).compute(frame)
+    g = RDF3D(r_max=min(5.0, 0.9 * half), clamp=True).compute(frame)
     fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
     ax.plot(g.r, g.gr, color="C0", lw=1.3)
     ax.axhline(1.0, color="k", lw=0.5)
