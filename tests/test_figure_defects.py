@@ -133,3 +133,20 @@ def test_every_per_frame_scalar_has_a_readable_name():
     page = frame_table(scalars)
     assert "layer spacing" in page and "local φ radius used" in page and "<td class=\"u\">d</td>" in page
     assert "n_layers" not in page and "mean_local_phi" not in page
+
+
+def test_sweep_tables_read_as_quantities_and_show_each_mode_answer():
+    from densesusp.report import RUN_COLUMNS, SWEEP_COLUMNS, _columns, _table
+
+    rate = [{"point": "p1", "n_seeds": 2, "peclet": 2.36, "eta_r_mean": 8.94, "eta_r_sem": 1.9, "steady": False,
+             "ordered_fraction_mean": 0.03, "ordered_fraction_sem": 0.004}]
+    page = _table(rate, _columns(rate, SWEEP_COLUMNS))
+    assert "<th>η_r = 1 + σ_xz/(η0 γ̇)</th>" in page and "<td>8.94 ± 1.9</td>" in page and "<td>no</td>" in page
+    assert "eta_r_mean" not in page and "ordered_fraction_sem" not in page
+    osc = [dict(rate[0], G1_storage_mean=29.1, G1_storage_sem=2.0, G1_loss_mean=432.0, G1_loss_sem=19.0)]
+    heads = [h for h, _ in _columns(osc, SWEEP_COLUMNS)]
+    assert "G′ (kT/d³)" in heads and "G″ (kT/d³)" in heads and heads[-1] == "steady"
+    assert not any(h.startswith("η_r") for h in heads)  # σ/γ̇ of an oscillation is no answer
+    stress = [dict(rate[0], rate_mean=1.5, rate_sem=0.02, flow_viscosity_mean=13.3, flow_viscosity_sem=0.2,
+                   seed=1, strain_reached=0.3, ordered_fraction=0.1, steady_reason="")]
+    assert "⟨γ̇⟩ at σ*" in [h for h, _ in _columns(stress, RUN_COLUMNS)]

@@ -461,6 +461,23 @@ SWEEP_COLUMNS = [("point", "point"), ("seeds", "n_seeds"), ("Pe", "peclet"),
 RUN_COLUMNS = [("point", "point"), ("seed", "seed"), ("Pe", "peclet"), ("strain reached", "strain_reached"),
                ("η_r", ("eta_r_mean", "eta_r_sem")), ("η_r − 1 without the Brownian virial", "viscosity_nonbrownian_mean"),
                ("ordered fraction", "ordered_fraction"), ("steady", "steady"), ("why not steady", "steady_reason")]
+# the answers of the other shear modes (analysis.rheometer.rheometer_row), shown when the rows have them
+MODE_COLUMNS = [("G′ (kT/d³)", ("G1_storage_mean", "G1_storage_sem")), ("G″ (kT/d³)", ("G1_loss_mean", "G1_loss_sem")),
+                ("⟨γ̇⟩ at σ*", ("rate_mean", "rate_sem")), ("σ*/(η0⟨γ̇⟩)", ("flow_viscosity_mean", "flow_viscosity_sem"))]
+
+
+def _columns(rows: list[dict], columns) -> list:
+    """The columns some row has; the rate-based η_r left out when every row oscillates (σ/γ̇ with γ̇ through 0)."""
+    oscillating = bool(rows) and all("G1_loss_mean" in r for r in rows)
+    out = []
+    at = next(k for k, (_, key) in enumerate(columns) if key == "steady")  # the mode's answers before the verdict
+    for header, key in columns[:at] + MODE_COLUMNS + columns[at:]:
+        name = key[0] if isinstance(key, tuple) else key
+        if oscillating and name in ("eta_r_mean", "viscosity_nonbrownian_mean"):
+            continue
+        if any(name in r for r in rows):
+            out.append((header, key))
+    return out
 
 
 def write_report(directory: str | Path, out: str | Path | None = None, view: bool = True) -> Path:
@@ -472,9 +489,8 @@ def write_report(directory: str | Path, out: str | Path | None = None, view: boo
     mode = "rate"
     if (directory / "summary.json").exists() and (directory / "points").exists():
         figs, rows, ens = sweep_figures(directory, fig_dir)
-        answer = "<h2>Answer: one row per point (mean ± s.e. over the seeds)</h2>" + _table(ens, SWEEP_COLUMNS)
-        tables = "<h2>Every run</h2>" + _table(rows, [(h, k) for h, k in RUN_COLUMNS
-                                                if any((k[0] if isinstance(k, tuple) else k) in r for r in rows)])
+        answer = "<h2>Answer: one row per point (mean ± s.e. over the seeds)</h2>" + _table(ens, _columns(ens, SWEEP_COLUMNS))
+        tables = "<h2>Every run</h2>" + _table(rows, _columns(rows, RUN_COLUMNS))
         config_text = (directory / "sweep.toml").read_text() if (directory / "sweep.toml").exists() else ""
         title = f"sweep {directory.name}"
         view_dir = next((directory / "points" / r["point"] for r in sorted(rows, key=lambda r: -r["rate"])

@@ -78,8 +78,11 @@ def plot_viscosity_vs_strain(run_dir: str | Path, out: str | Path | None = None,
     lo, hi = robust_ylim(smooth)
     clipped = np.isfinite(eta) & ((eta < lo) | (eta > hi))
     note = f"; {clipped.mean():.0%} off the axis, {np.nanmin(eta):.3g} … {np.nanmax(eta):.3g}" if clipped.any() else ""
-    ax1.plot(strain, eta, color="0.8", lw=0.6, label=f"instantaneous{note}")
-    ax1.plot(strain, smooth, color="C0", lw=2, label=f"running mean ({window} samples)")
+    if window > 1:
+        ax1.plot(strain, eta, color="0.8", lw=0.6, label=f"instantaneous{note}")
+        ax1.plot(strain, smooth, color="C0", lw=2, label=f"running mean ({window} samples)")
+    else:  # fewer than 100 samples: no running mean, the samples themselves
+        ax1.plot(strain, eta, color="C0", lw=1.5, label=f"each sample ({len(eta)}: too few for a running mean)")
     ax1.set_ylim(lo, hi)
     ax1.set_xlabel("strain γ")
     ax1.set_ylabel("η_r = 1 + σ_xz / (η0 γ̇)")
