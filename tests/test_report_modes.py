@@ -128,6 +128,20 @@ def test_oscillation_is_drawn_against_cycles_with_the_fitted_moduli(runs):
     # the fit's residual is smaller than the signal: the moduli describe the run
     resid = np.std(t["sigma_xz"][used] - expect)
     assert resid < np.std(t["sigma_xz"][used])
+    # the frames' clock: cycles from thermo.csv's step and time, increasing although the strain goes back and forth
+    from densesusp.analysis.frame import read_frames
+    from densesusp.plots import figures
+    from densesusp.report import frame_cycles
+
+    frames = list(read_frames(runs["oscillatory"] / "trajectory.gsd"))
+    cyc = frame_cycles(runs["oscillatory"], frames, 60.0)
+    steps, times = t["step"], t["time"]
+    dt = (times[-1] - times[0]) / (steps[-1] - steps[0])
+    np.testing.assert_allclose(cyc, [(f.step - steps[0]) * dt * 60.0 / (2 * np.pi) + x[0] for f in frames], atol=1e-9)
+    assert np.all(np.diff(cyc) > 0) and not np.all(np.diff([f.strain for f in frames]) > 0)
+    mesh = figures.psi6_vs_strain(frames, None, clock=cyc, clock_label="cycles (t − t0)/T").axes[0].collections[0]
+    y_edges = mesh.get_coordinates()[:, 0, 1]
+    assert all(y_edges[k] < c < y_edges[k + 1] for k, c in enumerate(cyc))
     # Lissajous ticks: few enough that their labels do not touch
     fig = lissajous(t, 60.0, None, moduli=o)
     fig.canvas.draw()

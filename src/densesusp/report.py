@@ -102,16 +102,17 @@ def _shear(run_dir: Path):
 
 
 def frame_cycles(run_dir: Path, frames, frequency: float) -> list[float]:
-    """The cycles (t − t0)/T of trajectory frames, from thermo.csv's step and time columns (the clock of
-    analysis.rheometer.cycles_elapsed)."""
-    import numpy as np
-
-    from .analysis.rheometer import cycles_elapsed
+    """The cycles (t − t0)/T of trajectory frames (the clock of analysis.rheometer.cycles_elapsed): an oscillation
+    runs at a fixed step, so a frame's time is thermo.csv's first time plus its steps since that row times Δt (a
+    frame before the first sample, the start, included)."""
+    from .analysis.rheometer import cycle_origin
     from .io.thermo import read_thermo
 
     t = read_thermo(run_dir / "thermo.csv")
-    cyc = cycles_elapsed(t["time"], frequency)
-    return [float(np.interp(f.step, t["step"], cyc)) for f in frames]
+    step, time = t["step"], t["time"]
+    dt = (time[-1] - time[0]) / (step[-1] - step[0]) if len(step) > 1 and step[-1] > step[0] else 0.0
+    t0 = cycle_origin(time)
+    return [float((time[0] + (f.step - step[0]) * dt - t0) * frequency / (2 * math.pi)) for f in frames]
 
 
 def run_figures(run_dir: Path, out: Path, summary: dict | None = None) -> dict[str, Path]:
@@ -127,7 +128,8 @@ def run_figures(run_dir: Path, out: Path, summary: dict | None = None) -> dict[s
     frames = _pick_frames(traj) if traj.exists() else []
     if frames:
         last = frames[-1]
-        figs["density_profiles"] = figures.density_profiles(frames, out / "density_profiles.png")
+        cycles = dict(clock=frame_cycles(run_dir, frames, shear.frequency)) if oscillating else {}
+        figs["density_profiles"] = figures.density_profiles(frames, out / "density_profiles.png", **cycles)
         figs["inlayer_gr"] = figures.inlayer_gr(last, out / "inlayer_gr.png")
         if len(frames) > 1:
             series = _pick_frames(traj, 12)

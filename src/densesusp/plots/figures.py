@@ -46,15 +46,17 @@ def profile_offset(frames_rho) -> float:
     return float(max(np.ptp(r) for r in frames_rho)) * 1.05 if len(frames_rho) else 0.0
 
 
-def density_profiles(frames, out: Path | None) -> Path:
-    """ρ(z) at several strains, each curve shifted up by k × offset (shear-induced layering: peaks ≈ 0.9 d apart)."""
+def density_profiles(frames, out: Path | None, clock=None, clock_name: str = "t/T") -> Path:
+    """ρ(z) at several strains, each curve shifted up by k × offset (shear-induced layering: peaks ≈ 0.9 d apart);
+    ``clock``: the frames' values on another axis (an oscillation's cycles), named ``clock_name`` in the labels."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8.5, 4.5), constrained_layout=True)
     profiles = [DensityProfile(bin_width=0.1).compute(f) for f in frames]
     offset = profile_offset([d.rho for d in profiles])
     for k, (f, d) in enumerate(zip(frames, profiles)):
         layers = f"{d.n_layers} layers" if d.layered else "not layered"
-        ax.plot(d.z, d.rho + offset * k, label=f"γ = {f.strain:.2f} (+{offset * k:.2f}; {layers})", lw=1.2)
+        when = f"γ = {f.strain:.2f}" if clock is None else f"{clock_name} = {clock[k]:.2f}"
+        ax.plot(d.z, d.rho + offset * k, label=f"{when} (+{offset * k:.2f}; {layers})", lw=1.2)
     ax.set_xlabel("z / d (gradient)")
     ax.set_ylabel(f"ρ(z) (d⁻³), curves offset by {offset:.2f}")
     ax.set_title("density profile along the gradient")
