@@ -229,9 +229,8 @@ def structure_factor(frame, out: Path | None, k_min: float = 2.0, k_max: float =
     mean = np.bincount(idx[ok], weights=sf.S[ok], minlength=len(edges) - 1) / np.maximum(cnt, 1)
     ax.plot(0.5 * (edges[1:] + edges[:-1])[cnt > 0], mean[cnt > 0], color="C0", lw=1.5, label="shell mean")
     top = sf.peaks(1)[0] if len(sf.S) else None
-    if top:
-        ax.annotate(f"n = {top['n']}, S = {top['S']:.3g}", (top["k"], top["S"]), fontsize=8,
-                    xytext=(5, -10), textcoords="offset points")
+    if top:  # marked on the peak, named in the legend (a text beside it would cover other points)
+        ax.plot([top["k"]], [top["S"]], "v", color="C3", ms=7, label=f"largest: n = {top['n']}, S = {top['S']:.3g}")
     ax.set_yscale("log")
     ax.set_xlabel("|k| d")
     ax.set_ylabel("S(k)")
