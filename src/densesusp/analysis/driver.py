@@ -99,7 +99,7 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
     if gr_xy:
         objs["gr_xy"] = InLayerRDF(r_max=ranges["gr_xy_r_max"], layer_tolerance=layer_tolerance).compute(frame)
     if rdf3d:
-        objs["gr3d"] = RDF3D(r_max=ranges["gr3d_r_max"]).compute(frame)
+        objs["gr3d"] = RDF3D(r_max=ranges["gr3d_r_max"], clamp=True).compute(frame)
     if steinhardt:
         objs["steinhardt"] = SteinhardtOrder().compute(frame)
     if frame.n <= STRUCTURE_FACTOR_MAX_N:

@@ -21,6 +21,7 @@ from ..analysis.steinhardt import REFERENCE as STEINHARDT_REFERENCE
 from ..analysis.steinhardt import SteinhardtOrder
 from ..analysis.stress import StressLocalisation
 from ..io.thermo import read_thermo
+from .rheology import legend_outside, plain_log_labels
 
 
 def _plt():
@@ -45,15 +46,17 @@ def profile_offset(frames_rho) -> float:
     return float(max(np.ptp(r) for r in frames_rho)) * 1.05 if len(frames_rho) else 0.0
 
 
-def density_profiles(frames, out: Path | None) -> Path:
-    """ρ(z) at several strains, each curve shifted up by k × offset (shear-induced layering: peaks ≈ 0.9 d apart)."""
+def density_profiles(frames, out: Path | None, clock=None, clock_name: str = "t/T") -> Path:
+    """ρ(z) at several strains, each curve shifted up by k × offset (shear-induced layering: peaks ≈ 0.9 d apart);
+    ``clock``: the frames' values on another axis (an oscillation's cycles), named ``clock_name`` in the labels."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8.5, 4.5), constrained_layout=True)
     profiles = [DensityProfile(bin_width=0.1).compute(f) for f in frames]
     offset = profile_offset([d.rho for d in profiles])
     for k, (f, d) in enumerate(zip(frames, profiles)):
         layers = f"{d.n_layers} layers" if d.layered else "not layered"
-        ax.plot(d.z, d.rho + offset * k, label=f"γ = {f.strain:.2f} (+{offset * k:.2f}; {layers})", lw=1.2)
+        when = f"γ = {f.strain:.2f}" if clock is None else f"{clock_name} = {clock[k]:.2f}"
+        ax.plot(d.z, d.rho + offset * k, label=f"{when} (+{offset * k:.2f}; {layers})", lw=1.2)
     ax.set_xlabel("z / d (gradient)")
     ax.set_ylabel(f"ρ(z) (d⁻³), curves offset by {offset:.2f}")
     ax.set_title("density profile along the gradient")
@@ -73,7 +76,7 @@ def inlayer_gr(frame, out: Path) -> Path:
     ax.set_xlabel("r_xy / d")
     ax.set_ylabel("g(r_xy, z)")
     ax.set_title(f"in-layer pair correlation, γ = {frame.strain:.2f}")
-    ax.legend(frameon=False, fontsize=7)
+    legend_outside(ax, fontsize=7)
     return _save(fig, out)
 
 
@@ -86,9 +89,11 @@ def cell_edges(centres) -> np.ndarray:
     return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
 
 
-def psi6_vs_strain(frames, out: Path | None) -> Path:
+def psi6_vs_strain(frames, out: Path | None, clock=None, clock_label: str = "strain γ") -> Path:
     """ψ6(z) against strain as a map (ordered layers appear as bright bands): row k is the frame at strain γ_k,
-    drawn over the cell [midpoint to γ_{k−1}, midpoint to γ_{k+1}], so each strain sits at its cell's centre."""
+    drawn over the cell [midpoint to γ_{k−1}, midpoint to γ_{k+1}], so each strain sits at its cell's centre.
+    ``clock``: the frames' values on another increasing axis (the cycles of an oscillation, whose strain goes back
+    and forth), labelled ``clock_label``."""
     plt = _plt()
     rows, strains, z = [], [], None
     for f in frames:
@@ -96,6 +101,8 @@ def psi6_vs_strain(frames, out: Path | None) -> Path:
         rows.append(np.asarray(o.psi6_z))
         strains.append(f.strain)
         z = np.asarray(o.z)
+    if clock is not None:
+        strains = [float(v) for v in clock]
     width = min(len(r) for r in rows)
     data = np.array([r[:width] for r in rows])
     fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
@@ -103,8 +110,8 @@ def psi6_vs_strain(frames, out: Path | None) -> Path:
                        shading="flat")
     fig.colorbar(im, ax=ax, label="ψ6(z)")
     ax.set_xlabel("z / d")
-    ax.set_ylabel("strain γ")
-    ax.set_title("in-layer hexagonal order against strain")
+    ax.set_ylabel(clock_label)
+    ax.set_title(f"in-layer hexagonal order against {clock_label.split()[0]}")
     return _save(fig, out)
 
 
@@ -194,7 +201,7 @@ def pair_correlation_3d(frame, out: Path | None) -> Path:
 
     plt = _plt()
     half = 0.5 * min(frame.box.lx, frame.box.ly, frame.box.lz)
-    g = RDF3D(r_max=min(5.0, 0.9 * half)).compute(frame)
+    g = RDF3D(r_max=min(5.0, 0.9 * half), clamp=True).compute(frame)
     fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
     ax.plot(g.r, g.gr, color="C0", lw=1.3)
     ax.axhline(1.0, color="k", lw=0.5)
@@ -223,14 +230,13 @@ def structure_factor(frame, out: Path | None, k_min: float = 2.0, k_max: float =
     mean = np.bincount(idx[ok], weights=sf.S[ok], minlength=len(edges) - 1) / np.maximum(cnt, 1)
     ax.plot(0.5 * (edges[1:] + edges[:-1])[cnt > 0], mean[cnt > 0], color="C0", lw=1.5, label="shell mean")
     top = sf.peaks(1)[0] if len(sf.S) else None
-    if top:
-        ax.annotate(f"n = {top['n']}, S = {top['S']:.3g}", (top["k"], top["S"]), fontsize=8,
-                    xytext=(5, -10), textcoords="offset points")
+    if top:  # marked on the peak, named in the legend (a text beside it would cover other points)
+        ax.plot([top["k"]], [top["S"]], "v", color="C3", ms=7, label=f"largest: n = {top['n']}, S = {top['S']:.3g}")
     ax.set_yscale("log")
     ax.set_xlabel("|k| d")
     ax.set_ylabel("S(k)")
     ax.set_title(f"structure factor, γ = {frame.strain:.2f} (crystallinity S_max/N = {sf.crystallinity:.2f})")
-    ax.legend(frameon=False, fontsize=8)
+    legend_outside(ax)
     return _save(fig, out)
 
 
@@ -253,13 +259,13 @@ def stress_localisation(frame, out: Path) -> Path | None:
                     fontsize=8, color="C0")
     a1.set_xlabel(f"local φ within {radius:.3g} d (dotted: the modes)")
     a1.set_ylabel("probability density")
-    a1.legend(frameon=False)
+    legend_outside(a1)
     a2.hist(st.sigma_xz, bins=80, log=True, color="C2")
     a2.axvline(st.threshold, color="k", ls="--", label=f"σ_t = {st.threshold:g}")
     a2.axvline(st.quantile_threshold, color="C3", ls=":", label=f"{st.quantile:.0%} quantile")
     a2.set_xlabel("σ^i_xz (stress × volume, kT units)")
     a2.set_ylabel("count")
-    a2.legend(frameon=False, fontsize=8)
+    legend_outside(a2)
     a1.set_title("local φ (r = 5 d) of all and high-stress particles")
     a2.set_title("per-particle σ_xz (instantaneous, Brownian incl.)")
     return _save(fig, out)
@@ -281,7 +287,7 @@ def steinhardt_maps(frame, out: Path) -> Path:
     a1.set_ylabel("q6")
     a2.set_xlabel("ŵ4")
     a2.set_ylabel("ŵ6")
-    a1.legend(frameon=False, fontsize=8)
+    legend_outside(a1)
     a1.set_title("Steinhardt q4–q6 (12 nearest neighbours)")
     a2.set_title("Steinhardt ŵ4–ŵ6 (12 nearest neighbours)")
     return _save(fig, out)
@@ -326,7 +332,7 @@ def stress_through_switch(parent_dir: Path, child_dir: Path, out: Path) -> Path:
     ax.set_xlabel("strain γ")
     ax.set_ylabel("σ_xz without the Brownian virial (bin means)")
     ax.set_title("shear stress through the friction switch")
-    ax.legend(frameon=False)
+    legend_outside(ax)
     return _save(fig, out)
 
 
@@ -335,7 +341,7 @@ def viscosity_vs_peclet(ensemble: list[dict], out: Path | None) -> Path:
     over seeds; one seed: the run's block standard error), and the ordered fraction on the right axis. One series
     per combination of the other axes (friction, φ, any ``sweep.axes`` key); ``ensemble`` rows from sweep.ensemble."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4.8), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(7, 5.6), constrained_layout=True)
     ax2 = ax.twinx()
     series: dict[str, list[dict]] = {}
     for r in ensemble:
@@ -352,13 +358,17 @@ def viscosity_vs_peclet(ensemble: list[dict], out: Path | None) -> Path:
     n_seeds = sorted({int(r["n_seeds"]) for r in ensemble})
     ax.set_xscale("log")
     ax.set_yscale("log")
+    plain_log_labels(ax.xaxis)
+    plain_log_labels(ax.yaxis)
     ax.set_xlabel("Pe = 6π η0 a³ γ̇ / kT")
     ax.set_ylabel("η_r = 1 + σ_xz/(η0 γ̇)")
     ax2.set_ylabel("fraction with ψ6 > 0.6")
     ax2.set_ylim(0, 1)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, frameon=False, fontsize=7)
+    # below the axes: the right side holds the second axis, and inside it would cover points
+    ax.legend(h1 + h2, l1 + l2, frameon=False, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+              ncol=2)
     seeds = "/".join(str(n) for n in n_seeds)
     ax.set_title(f"viscosity and order against Pe ({seeds} seed(s) per point, ± s.e.)")
     return _save(fig, out)
@@ -379,18 +389,23 @@ def ordered_fraction_series(traj: Path, max_frames: int = 40) -> tuple[np.ndarra
     return np.asarray(strain), np.asarray(ordered)
 
 
-def strain_binned(strain, values, min_width: float = 0.2, max_bins: int = 100):
-    """Means of ``values`` in strain bins of width max(range/max_bins, min_width): (bin centres, means)."""
+def strain_binned(strain, values, min_width: float = 0.2, max_bins: int = 100, min_bins: int = 10):
+    """Means of ``values`` in strain bins of width max(range/max_bins, min(min_width, range/min_bins)) (a short run
+    still gets ``min_bins`` bins): (mean strain of each bin's samples, means), so every point lies on the data."""
     strain, values = np.asarray(strain, dtype=float), np.asarray(values, dtype=float)
     if len(strain) == 0:
         return strain, values
     lo, hi = strain[0], strain[-1]
-    width = max((hi - lo) / max_bins, min_width)
-    k = np.minimum(((strain - lo) / width).astype(np.int64), max(int((hi - lo) / width), 1) - 1)
-    counts = np.bincount(k)
-    sums = np.bincount(k, weights=values)
+    span = hi - lo
+    if not span > 0:
+        return np.array([strain.mean()]), np.array([values.mean()])
+    width = max(span / max_bins, min(min_width, span / min_bins))
+    n_bins = max(int(span / width), 1)
+    k = np.clip(((strain - lo) / width).astype(np.int64), 0, n_bins - 1)
+    counts = np.bincount(k, minlength=n_bins)
     ok = counts > 0
-    return lo + (np.flatnonzero(ok) + 0.5) * width, sums[ok] / counts[ok]
+    return (np.bincount(k, weights=strain, minlength=n_bins)[ok] / counts[ok],
+            np.bincount(k, weights=values, minlength=n_bins)[ok] / counts[ok])
 
 
 def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]], out: Path) -> Path:
@@ -410,14 +425,16 @@ def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]],
             t = with_nonbrownian_viscosity(read_thermo(run / "thermo.csv"))
             key = "eta_r_nonbrownian" if "eta_r_nonbrownian" in t else "eta_r"
             s_mid, eta = strain_binned(t["strain"], np.asarray(t[key]))
-            ax1.plot(s_mid, np.where(eta > 0, eta, np.nan), style, color=color, lw=1.5, label=f"γ̇ = {rate:g}{tag}")
+            ax1.plot(s_mid, np.where(eta > 0, eta, np.nan), style, color=color, lw=1.5, label=f"γ̇ = {rate:g}{tag}",
+                     marker="o" if len(s_mid) < 30 else None, ms=3)
             s, f = ordered_fraction_series(run / "trajectory.gsd")
             if len(s):
                 ax2.plot(s, f, style, marker="o", ms=3, color=color, label=f"γ̇ = {rate:g}{tag}")
     ax1.set_yscale("log")
+    plain_log_labels(ax1.yaxis)
     ax1.set_ylabel("η_r (non-Brownian estimate, strain-bin means)")
     ax1.set_title("viscosity and order against strain")
-    ax1.legend(frameon=False, fontsize=8, ncol=2)
+    legend_outside(ax1)
     ax2.set_xlabel("strain γ")
     ax2.set_ylabel("fraction with ψ6 > 0.6")
     ax2.set_ylim(0, 1)
