@@ -64,8 +64,7 @@ def test_rate_report_leads_with_the_steady_viscosity_of_the_summary(runs, pages)
     page = pages["rate"]
     lead, data = _answer(page)
     assert data["mode"] == "rate"
-    stats = _summary(runs["rate"])["rheology"]["stats"]
-    eta_r = stats["viscosity_r"]["mean"] if "viscosity_r" in stats else 1 + stats["viscosity"]["mean"]
+    eta_r = _summary(runs["rate"])["rheology"]["eta_r"]["mean"]  # analysis.steady.steady_viscosity
     assert data["headline"]["eta_r"] == pytest.approx(eta_r, rel=1e-12)
     assert f'data-eta-r="{eta_r:.6g}"' in lead and "γ̇</span> 10" in lead
 
@@ -82,7 +81,7 @@ def test_stress_report_leads_with_the_mean_rate_and_its_viscosity(runs, pages):
     assert sc["viscosity"]["mean"] == pytest.approx(20.0 / sc["rate"]["mean"], rel=1e-12)  # σ*/(η0⟨γ̇⟩)
     # not the row-by-row σ/γ̇ (biased by the rate's fluctuations), which differs here
     t = read_thermo(runs["stress"] / "thermo.csv")
-    row_by_row = 1 + np.mean(t["viscosity"][t["strain"] >= sc["steady_state_strain"]])
+    row_by_row = np.mean(t["eta_r"][t["strain"] >= sc["strain_window"][0]])
     assert abs(row_by_row - head["eta_r"]) > 1e-3 * head["eta_r"]
     assert f'data-rate="{sc["rate"]["mean"]:.6g}"' in lead and "σ* = 20" in lead
     assert "controlled_rate" in page.read_text()  # the rate against strain
@@ -162,7 +161,7 @@ def test_controlled_rate_figure_shows_the_summary_mean(runs):
     assert np.array_equal(ax.get_lines()[0].get_ydata(), t["rate"])
     mean = [c for c in ax.collections if c.get_label().startswith("⟨γ̇⟩")][0]
     (x0, y0), (x1, y1) = mean.get_segments()[0]
-    assert y0 == y1 == pytest.approx(sc["rate"]["mean"]) and x0 == pytest.approx(sc["steady_state_strain"])
+    assert y0 == y1 == pytest.approx(sc["rate"]["mean"]) and x0 == pytest.approx(sc["strain_window"][0])
     lo, hi = ax.get_ylim()
     assert lo < sc["rate"]["mean"] < hi
 

@@ -342,7 +342,8 @@ def _stress_lead(ans: dict) -> str:
     lead = (f'<p class="lead">⟨γ̇⟩ = <b data-rate="{r["mean"]:.6g}">{_pm(r)}</b> /τ at the held σ* = '
             f'{sc["target_stress"]:g} kT/d³ (⟨σ_xz⟩ = {_pm(sc["sigma_xz"])}): η<sub>r</sub> = 1 + σ*/(η0⟨γ̇⟩) = '
             f'<b data-eta-r="{1 + eta["mean"]:.6g}">{_num(1 + eta["mean"])} ± {_num(eta["sem"], ".2g")}</b></p>')
-    lead += (f'<p class="lead">averaged from strain {sc["steady_state_strain"]:.3g} (the rate\'s transient cut, MSER) '
+    lo, hi = sc["strain_window"]
+    lead += (f'<p class="lead">averaged over strain {lo:.3g}–{hi:.3g} (the steady window, docs/data_model.md) '
              f'<span class="{"ok" if ans.get("rate_steady") else "warn"}">({html.escape(steady)})</span>; '
              f'particle part σ*/(η0⟨γ̇⟩) = <span data-viscosity="{eta["mean"]:.6g}">{_num(eta["mean"])}</span></p>')
     return lead

@@ -156,7 +156,7 @@ def controlled_rate(thermo: dict, summary: dict, out: str | Path | None):
     r_smooth = running_mean(rate, window)
     ax1.plot(strain, rate, color="0.75", lw=0.6, label="γ̇ of each sample")
     ax1.plot(strain, r_smooth, color="C0", lw=1.8, label=f"running mean ({window} samples)")
-    m, e, s0 = summary["rate"]["mean"], summary["rate"]["sem"], summary["steady_state_strain"]
+    m, e, s0 = summary["rate"]["mean"], summary["rate"]["sem"], summary["strain_window"][0]
     ax1.hlines(m, s0, strain[-1], color="C3", lw=1.5, label=f"⟨γ̇⟩ = {m:.4g} ± {e:.2g} (from γ = {s0:.3g})")
     if np.isfinite(e):
         ax1.fill_between([s0, strain[-1]], m - e, m + e, color="C3", alpha=0.2, lw=0)
