@@ -118,7 +118,7 @@ def test_a_frictional_point_starts_when_its_parent_is_done(tmp_path, parallel):
 def test_interrupted_sweep_resumes_without_redoing_or_losing(tmp_path, monkeypatch):
     cfg = tiny_sweep_config()
 
-    class Killed(Exception):
+    class Killed(BaseException):  # the sweep's process killed (an Exception would be one failed point)
         pass
 
     original = simulation.RunObserver.on_sample

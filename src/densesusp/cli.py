@@ -151,11 +151,28 @@ def cmd_sweep(args) -> int:
     print(f"{'point':36s} {'Pe':>7s} {'eta':>9s} {'+-se':>7s} {'eta_nb':>9s} {'+-se':>7s} {'ordered':>8s} "
           f"{'strain':>7s} steady")
     for r in rows:
+        if r.get("status", "done") != "done":
+            print(f"{r['point']:36s} {r['peclet']:7.3g} {r['status'].upper()}: {r['error']}")
+            continue
         nb, nb_se = r.get("viscosity_nonbrownian_mean", float("nan")), r.get("viscosity_nonbrownian_sem", float("nan"))
         print(f"{r['point']:36s} {r['peclet']:7.3g} {r['viscosity_mean']:9.3f} {r['viscosity_sem']:7.2f} {nb:9.3f} "
               f"{nb_se:7.2f} {r['ordered_fraction']:8.3f} {r['strain_reached']:7.3g} {r['steady']}")
     print(f"summary: {Path(args.out) / 'summary.csv'}", file=sys.stderr)
-    return 0
+    return _sweep_failures(rows)
+
+
+def _sweep_failures(rows: list[dict]) -> int:
+    """0, or one line naming the failed points (the others ran) and EXIT_ERROR."""
+    failed = [r for r in rows if r.get("status") == "failed"]
+    if not failed:
+        return 0
+    held = sum(r.get("status") == "held" for r in rows)
+    print(f"densesusp: error: sweep: {len(failed)} of {len(rows)} point(s) failed"
+          + (f" ({held} held: their parent failed)" if held else "") + ": "
+          + "; ".join(f"{r['point']}: {r['error']}" for r in failed)
+          + "; see each point's run.log, fix the cause and run the same command again (finished points are kept)",
+          file=sys.stderr)
+    return EXIT_ERROR
 
 
 def _check_directory(path: Path, what: str) -> Path:
@@ -187,7 +204,8 @@ def cmd_report(args) -> int:
     from .report import write_report
 
     directory = _check_directory(args.directory, "report: directory")
-    if not ((directory / "summary.json").exists() and (directory / "points").is_dir()):
+    if not ((directory / "sweep.toml").exists() or (directory / "summary.json").exists()) or not (
+            directory / "points").is_dir():  # a sweep: write_report says what it lacks
         _check_run_directory(directory, "report: run directory")
     print(write_report(directory))
     return 0

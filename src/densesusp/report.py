@@ -111,7 +111,8 @@ def sweep_figures(sweep_dir: Path, out: Path) -> tuple[dict[str, Path], list[dic
     """Figures of a sweep directory; returns (figures, summary rows, ensemble rows)."""
     from .sweep import ensemble
 
-    rows = json.loads((sweep_dir / "summary.json").read_text())
+    every = json.loads((sweep_dir / "summary.json").read_text())
+    rows = [r for r in every if r.get("status", "done") == "done"]  # failed / held points: notes, no figures
     ens_path = sweep_dir / "ensemble.json"
     ens = json.loads(ens_path.read_text()) if ens_path.exists() else ensemble(rows)
     out.mkdir(parents=True, exist_ok=True)
@@ -282,6 +283,8 @@ def write_report(directory: str | Path, out: str | Path | None = None, view: boo
     notes: list[str] = []
     if (directory / "summary.json").exists() and (directory / "points").exists():
         figs, rows, ens = sweep_figures(directory, fig_dir)
+        notes = [f"point {r['point']} {r['status']}: {r.get('error', '')}" for r in
+                 json.loads((directory / "summary.json").read_text()) if r.get("status", "done") != "done"]
         answer = "<h2>Answer: one row per point (mean ± s.e. over the seeds)</h2>" + _table(ens, SWEEP_KEYS)
         tables = "<h2>Every run</h2>" + _table(rows, [k for k in RUN_TABLE_KEYS if any(k in r for r in rows)])
         config_text = (directory / "sweep.toml").read_text() if (directory / "sweep.toml").exists() else ""
@@ -300,6 +303,10 @@ def write_report(directory: str | Path, out: str | Path | None = None, view: boo
                 [(k, f"{v:.4g}" if isinstance(v, float) else v) for k, v in last.items() if not isinstance(v, list)])
         title = f"run {directory.name}"
         view_dir = directory
+    elif (directory / "sweep.toml").exists() and (directory / "points").is_dir():
+        raise InputError(f"report: sweep {str(directory)!r} has no summary.json yet (its points are still running "
+                         f"or were stopped): see densesusp sweep {directory} --status, and run the sweep's command "
+                         "again to finish it")
     else:
         raise InputError(f"report: {directory} is neither a run directory (thermo.csv) nor a sweep "
                          f"(summary.json + points/)")

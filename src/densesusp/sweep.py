@@ -18,7 +18,9 @@ and a seed as ``_seed<s>`` (no seed suffix when ``sweep.seeds`` is empty).
 
 Frictionless points run in parallel on the local cores (``sweep.parallel``; ``run.threads = 0`` shares the cores
 among the points, a nonzero value is kept); a frictional point starts as soon as its frictionless parent is done.
-A sweep that is interrupted picks up where it stopped: finished points are skipped, unfinished ones resume from
+A point that fails (a bad state, a blow-up, a crash of its process) is isolated: every other point still runs,
+its frictional children are held (not started), and summary.csv gives it ``status`` failed (held) with the last line
+of its run.log in ``error``; the others have ``status`` done. A sweep that is interrupted picks up where it stopped: finished points are skipped, unfinished ones resume from
 their checkpoints, and a prepared state left empty or unreadable by a kill is prepared again.
 
 The steady flag of a run is :func:`densesusp.analysis.steady.steady_test` on its viscosity over the window: false
@@ -31,10 +33,8 @@ import itertools
 import json
 import logging
 import math
-import multiprocessing
 import os
 import sys
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -135,24 +135,55 @@ def _usable_state(path: Path) -> bool:
 
 
 def _run_point(point_config_toml: str, point_dir: str, start: str) -> str:
-    """Worker: run (or resume) one point; returns its directory. Top-level so it pickles."""
+    """Worker: run (or resume) one point; returns its directory. Top-level so it pickles. A failure is also the
+    last line of the point's run.log (``error: ...``), which summary.csv quotes."""
     import tempfile
 
     from .simulation import run
 
-    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
-        fh.write(point_config_toml)
-        path = fh.name
-    try:
-        cfg = RunConfig.load(path)
-    finally:
-        os.unlink(path)
     log_path = Path(point_dir) / "run.log"
     Path(point_dir).mkdir(parents=True, exist_ok=True)
     with open(log_path, "a") as log:
-        run(cfg, point_dir, start if not (Path(point_dir) / "checkpoint.npz").exists() else None, progress=False,
-            prepare_log=lambda m: print(m, file=log, flush=True))
+        try:
+            with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
+                fh.write(point_config_toml)
+                path = fh.name
+            try:
+                cfg = RunConfig.load(path)
+            finally:
+                os.unlink(path)
+            run(cfg, point_dir, start if not (Path(point_dir) / "checkpoint.npz").exists() else None,
+                progress=False, prepare_log=lambda m: print(m, file=log, flush=True))
+        except Exception as exc:
+            print(f"error: {error_line(exc)}", file=log, flush=True)
+            raise
     return point_dir
+
+
+def error_line(exc: BaseException) -> str:
+    """One line for a point's failure: the message of an expected error, else the exception's type and text."""
+    from .errors import DensesuspError
+
+    text = " ".join(str(exc).split())
+    return text if isinstance(exc, DensesuspError) and text else f"{type(exc).__name__}: {text}"
+
+
+def last_log_line(point_dir: Path) -> str:
+    """The last non-empty line of a point's run.log ("" without one)."""
+    try:
+        lines = [line.strip() for line in (Path(point_dir) / "run.log").read_text(errors="replace").splitlines()]
+    except OSError:
+        return ""
+    return next((line for line in reversed(lines) if line), "")
+
+
+def failed_row(point: SweepPoint, status: str, error: str) -> dict:
+    """The summary row of a point that did not finish: its identity, ``status`` (failed / held) and why."""
+    row = {"point": point.name, "group": point.group, "seed": point.seed, "volume_fraction": point.volume_fraction,
+           "rate": point.rate, "peclet": point.peclet, "friction": point.friction, "parent": point.parent,
+           "status": status, "error": error}
+    row.update(point.axes)
+    return row
 
 
 def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = None, log=logger.info,
@@ -199,36 +230,23 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
             start = str(_prepared_path(out, p))
         return p.config.to_toml(), str(point_dir), start
 
-    def finished(name: str) -> None:
+    def finished(name: str, outcome) -> None:
         if bar is not None:
             bar.update(1)
-        log(f"sweep: point {name} done")
+        log(f"sweep: point {name} {outcome.status}" + (f": {outcome.error}" if outcome.error else ""))
 
-    # a frictional point starts as soon as its frictionless parent is done (not after all of them)
-    roots = [p for p in points if not p.friction]
-    if workers == 1:
-        for p in roots:
-            for q in [p] + children[p.name]:
-                _run_point(*job(q))
-                finished(q.name)
-    else:
-        # spawn, not fork: the parent may already run numba's OpenMP threads (it prepared the start state),
-        # and GNU OpenMP aborts a forked child
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            pending = {pool.submit(_run_point, *job(p)): p for p in roots}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    p = pending.pop(fut)
-                    fut.result()
-                    finished(p.name)
-                    for c in children.get(p.name, []):
-                        pending[pool.submit(_run_point, *job(c))] = c
+    # a frictional point starts as soon as its frictionless parent is done (not after all of them); a failed
+    # point holds up its own children only
+    from .cluster.local import run_tasks
+
+    describe = (lambda name, exc: last_log_line(out / "points" / name) or error_line(exc))
+    outcomes = run_tasks([(p.name, p.parent, job(p)) for p in points], _run_point, workers, describe, finished)
     if bar is not None:
         bar.close()
-    rows = [summarize_point(out / "points" / p.name, p) for p in points]
+    rows = [summarize_point(out / "points" / p.name, p) if outcomes[p.name].status == "done" else
+            failed_row(p, outcomes[p.name].status, outcomes[p.name].error) for p in points]
     write_summary(out, rows)
-    write_ensemble(out, ensemble(rows))
+    write_ensemble(out, ensemble([r for r in rows if r.get("status") == "done"]))
     return rows
 
 
@@ -263,6 +281,7 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
         "point": point_dir.name, "group": point.group if point else point_dir.name,
         "seed": cfg.system.seed, "volume_fraction": cfg.system.volume_fraction, "rate": cfg.shear.rate,
         "peclet": cfg.peclet, "friction": cfg.model.friction, "parent": point.parent if point else None,
+        "status": "done", "error": "",
     }
     row.update(point.axes if point else {})
     row.update({
