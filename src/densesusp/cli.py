@@ -34,6 +34,9 @@ examples:
   densesusp report runs/quick                                # the answer, figures, 3D view: report.html
   densesusp view runs/quick --frame -1                       # the interactive 3D view alone: view.html
   densesusp sweep examples/sweep.toml --out runs/sweep       # rates x phi x friction, resumable
+  densesusp sweep examples/paper_study.toml --plan           # the study's core-hours, nothing run
+  densesusp sweep examples/paper_study.toml --out runs/paper --executor slurm   # one job per point
+  densesusp sweep runs/paper --status                        # per point: state, strain, eta_r, job
   densesusp run examples/implicit.toml --out runs/order      # implicit integrator (adaptive dt): rate 10, strain 60
 
 integrators (run.integrator): "verlet" (default, dt = 2e-5 at rate 10 or with friction) or "implicit" (pair drag
@@ -140,11 +143,47 @@ def cmd_prepare(args) -> int:
     return 0
 
 
+def _sweep_directory(args) -> Path:
+    """The sweep directory of --status / --collect: the positional argument or --out, holding sweep.toml."""
+    given = args.out if args.out is not None else args.config
+    flag = "--status" if args.status else "--collect"
+    if given is None:
+        raise InputError(f"sweep {flag}: give the sweep directory (densesusp sweep DIR {flag})")
+    directory = _check_directory(given, f"sweep {flag}: directory")
+    if not (directory / "sweep.toml").is_file():
+        raise InputError(f"sweep {flag}: {str(directory)!r} holds no sweep.toml: give a directory written by "
+                         "densesusp sweep")
+    return directory
+
+
 def cmd_sweep(args) -> int:
     from .rundir import RunDirectory
     from .sweep import run_sweep
 
+    if args.status or args.collect:
+        directory = _sweep_directory(args)
+        cfg = RunConfig.load(directory / "sweep.toml")
+        if args.collect:
+            from .sweep import collect
+
+            collect(cfg, directory)
+            print(f"summary: {directory / 'summary.csv'}", file=sys.stderr)
+            return 0
+        from .cluster.report import print_status
+
+        return print_status(cfg, directory, args.json)
     cfg = _load(args)
+    if args.plan:
+        from .cluster.plan import print_plan
+
+        return print_plan(cfg, args.json)
+    if args.out is None:
+        raise InputError("sweep: --out DIR is required (the sweep directory), unless --plan or --status")
+    if args.executor == "slurm":
+        from .cluster.slurm import submit
+
+        submit(cfg, args.out, log=lambda m: print(m, file=sys.stderr))
+        return 0
     RunDirectory(args.out, "sweep directory").create()
     rows = run_sweep(cfg, args.out, args.parallel, log=lambda m: print(m, file=sys.stderr), progress=not args.quiet)
     # ± the block standard error of the mean; eta_nb leaves out the zero-mean Brownian virial (smaller errors)
@@ -287,8 +326,17 @@ def build_parser() -> argparse.ArgumentParser:
                                    "strains, timesteps) as a resumable run directory under OUT/points/, then write "
                                    "OUT/summary.csv. Run it again to pick up an interrupted sweep.")
     common(p, config_required=False)
-    p.add_argument("--out", required=True, type=Path, help="sweep directory")
+    p.add_argument("--out", type=Path, help="sweep directory")
     p.add_argument("--parallel", type=int, help="points at once (default sweep.parallel; 0: one per core)")
+    p.add_argument("--executor", choices=["local", "slurm"], default="local",
+                   help="local: the points on this machine (default); slurm: each point one batch job, "
+                        "checkpointed and requeued near its time limit ([cluster] table; docs/cluster.md)")
+    p.add_argument("--plan", action="store_true", help="no simulation: per point N, integrator, dt, steps and the "
+                   "projected core-hours and wall hours at cluster.cpus, and the total")
+    p.add_argument("--status", action="store_true", help="densesusp sweep DIR --status: per point its state "
+                   "(waiting, queued, running, done, failed, held, stopped), strain, last eta_r, job id")
+    p.add_argument("--json", action="store_true", help="--status / --plan as JSON")
+    p.add_argument("--collect", action="store_true", help=argparse.SUPPRESS)  # the SLURM executor's last job
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("report", help="the paper's figures and a self-contained report.html for a run or sweep")

@@ -1,7 +1,7 @@
 """Run configuration: every parameter of shared/MODEL.md, typed, with the paper's defaults, validated on load.
 
 A run is described by one TOML file with the sections ``[system]``, ``[model]``, ``[shear]``, ``[prepare]`` and
-``[run]``. Every key is optional; unknown sections or keys are an error that names them. A wrong value raises
+``[run]`` (a sweep adds ``[sweep]`` and, for its jobs on a scheduler, ``[cluster]``: config_cluster.py). Every key is optional; unknown sections or keys are an error that names them. A wrong value raises
 :class:`ConfigError` naming the parameter, its value and what is allowed.
 
 Derived quantities (all in reduced units d = m = kT_ref = 1, η0 in sqrt(m ε)/d²):
@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from . import schema
+from .config_cluster import ClusterConfig
 from .config_toml import section_table, toml_document
 from .errors import ConfigError  # noqa: F401  (re-exported: raised by every check below)
 
@@ -341,7 +342,7 @@ class SweepConfig:
         for key, values in self.axes.items():
             section, _, name = key.partition(".")
             known = {f.name: {sf.name for sf in fields(f.default_factory)} for f in fields(RunConfig)}
-            _check(f"sweep.axes[{key!r}]", key, section in known and section != "sweep" and name in known[section],
+            _check(f"sweep.axes[{key!r}]", key, section in known and section not in ("sweep", "cluster") and name in known[section],
                    "a key 'section.name' of [system], [model], [shear], [prepare] or [run]")
             _check(f"sweep.axes[{key!r}]", key, key not in own, f"not an axis: use sweep.{own.get(key)}")
             _check(f"sweep.axes[{key!r}]", values, isinstance(values, list) and len(values) > 0
@@ -366,6 +367,7 @@ class RunConfig:
     prepare: PrepareConfig = field(default_factory=PrepareConfig)
     run: RunSettings = field(default_factory=RunSettings)
     sweep: SweepConfig = field(default_factory=SweepConfig)
+    cluster: ClusterConfig = field(default_factory=ClusterConfig)  # sweep points as scheduler jobs (docs/cluster.md)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -405,7 +407,7 @@ class RunConfig:
         return 1e4 * self.shear.rate_scale * math.sqrt(self.model.kT if self.model.kT > 0 else 1.0)
 
     def validate(self) -> "RunConfig":
-        for section in (self.system, self.model, self.shear, self.prepare, self.run, self.sweep):
+        for section in (self.system, self.model, self.shear, self.prepare, self.run, self.sweep, self.cluster):
             section.validate()
         box = self.box_length
         minimum = 2.0 * (INTERACTION_RANGE + self.run.skin)

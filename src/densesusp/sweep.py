@@ -29,6 +29,7 @@ when the transient reaches into the window or the window's halves disagree (summ
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import logging
@@ -41,6 +42,8 @@ from pathlib import Path
 import numpy as np
 
 from .config import RunConfig
+from .cluster.status import last_log_line, point_states
+from .config_cluster import ClusterConfig
 from .errors import ConfigError
 
 logger = logging.getLogger("densesusp")
@@ -110,6 +113,7 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
                     cfg = config.replace(**over)
                 except ConfigError as exc:
                     raise ConfigError(f"sweep point {name}: {exc}") from None
+                cfg = dataclasses.replace(cfg, cluster=ClusterConfig())  # where it runs is not part of a point
                 parent = f"{base}_frictionless{_axis_tag(general)}{seed_tag(seed)}" if friction else None
                 group = name[: len(name) - len(seed_tag(seed))] if sw.seeds else name
                 points[name] = SweepPoint(name, phi, rate, friction, cfg, parent, seed, dict(point_axes), prepared,
@@ -117,11 +121,11 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
     return list(points.values())
 
 
-def _prepared_path(out: Path, point: SweepPoint) -> Path:
+def prepared_path(out: Path, point: SweepPoint) -> Path:
     return out / "prepared" / point.prepared / "prepared.gsd"
 
 
-def _usable_state(path: Path) -> bool:
+def usable_state(path: Path) -> bool:
     """A prepared.gsd that exists and holds a readable frame (a kill during preparation can leave it empty)."""
     if not path.is_file() or path.stat().st_size == 0:
         return False
@@ -168,15 +172,6 @@ def error_line(exc: BaseException) -> str:
     return text if isinstance(exc, DensesuspError) and text else f"{type(exc).__name__}: {text}"
 
 
-def last_log_line(point_dir: Path) -> str:
-    """The last non-empty line of a point's run.log ("" without one)."""
-    try:
-        lines = [line.strip() for line in (Path(point_dir) / "run.log").read_text(errors="replace").splitlines()]
-    except OSError:
-        return ""
-    return next((line for line in reversed(lines) if line), "")
-
-
 def failed_row(point: SweepPoint, status: str, error: str) -> dict:
     """The summary row of a point that did not finish: its identity, ``status`` (failed / held) and why."""
     row = {"point": point.name, "group": point.group, "seed": point.seed, "volume_fraction": point.volume_fraction,
@@ -209,13 +204,11 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
         if not p.friction:
             preparations.setdefault(p.prepared, p)
     for name, p in preparations.items():
-        path = _prepared_path(out, p)
-        if not _usable_state(path):
+        path = prepared_path(out, p)
+        if not usable_state(path):
             log(f"sweep: preparing the amorphous start {name} (phi = {p.volume_fraction}, seed {p.seed})")
             path.unlink(missing_ok=True)
             prepare(p.config, path.parent, log=log, progress=progress)
-    by_name = {p.name: p for p in points}
-    children = {p.name: [c for c in points if c.parent == p.name] for p in points if not p.friction}
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -223,12 +216,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
         bar = tqdm(total=len(points), desc="sweep points", unit="point", file=sys.stderr)
 
     def job(p: SweepPoint):
-        point_dir = out / "points" / p.name
-        if p.parent:
-            start = str(out / "points" / by_name[p.parent].name / "trajectory.gsd")
-        else:
-            start = str(_prepared_path(out, p))
-        return p.config.to_toml(), str(point_dir), start
+        return p.config.to_toml(), str(out / "points" / p.name), str(start_of(out, p, points))
 
     def finished(name: str, outcome) -> None:
         if bar is not None:
@@ -243,8 +231,42 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
     outcomes = run_tasks([(p.name, p.parent, job(p)) for p in points], _run_point, workers, describe, finished)
     if bar is not None:
         bar.close()
-    rows = [summarize_point(out / "points" / p.name, p) if outcomes[p.name].status == "done" else
-            failed_row(p, outcomes[p.name].status, outcomes[p.name].error) for p in points]
+    rows = summary_rows(out, points, outcomes)
+    write_summary(out, rows)
+    write_ensemble(out, ensemble([r for r in rows if r.get("status") == "done"]))
+    return rows
+
+
+def start_of(out: Path, point: SweepPoint, points: list[SweepPoint]) -> Path:
+    """Where a point starts: its frictionless parent's end state (trajectory.gsd), else its prepared state."""
+    if point.parent:
+        return out / "points" / point.parent / "trajectory.gsd"
+    return prepared_path(out, point)
+
+
+def summary_rows(out: Path, points: list[SweepPoint], outcomes: dict | None = None) -> list[dict]:
+    """summary.csv's rows: a finished point's :func:`summarize_point`, the others' :func:`failed_row` (their
+    state from ``outcomes`` {name: Outcome} or, without, from their files: cluster/status.py)."""
+    if outcomes is None:
+        states = point_states(out, points, None, {})
+        outcomes = {r["point"]: (r["state"], r["error"]) for r in states}
+    else:
+        outcomes = {name: (o.status, o.error) for name, o in outcomes.items()}
+    rows = []
+    for p in points:
+        status, error = outcomes[p.name]
+        if status == "stopped":
+            error = error or "not at its strain and not running: run the sweep's command again to finish it"
+        rows.append(summarize_point(out / "points" / p.name, p) if status == "done" else failed_row(p, status, error))
+    return rows
+
+
+def collect(config: RunConfig, out_dir: str | Path) -> list[dict]:
+    """summary.csv/json and ensemble.csv/json of a sweep directory from its points' files (the SLURM executor's
+    last job, ``densesusp sweep DIR --collect``)."""
+    out = Path(out_dir)
+    threads = config.cluster.cpus
+    rows = summary_rows(out, sweep_points(config.replace(run__threads=threads), threads))
     write_summary(out, rows)
     write_ensemble(out, ensemble([r for r in rows if r.get("status") == "done"]))
     return rows

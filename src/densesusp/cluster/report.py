@@ -1,0 +1,32 @@
+"""``densesusp sweep DIR --status``: the table (or JSON) of :mod:`.status` for a sweep directory, asking SLURM for
+its jobs when the sweep has any."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..config import RunConfig
+
+
+def status_rows(config: RunConfig, out: Path) -> list[dict]:
+    from ..sweep import sweep_points
+    from .slurm import job_ids, queue
+    from .status import point_states
+
+    cpus = config.cluster.cpus
+    points = sweep_points(config.replace(run__threads=cpus), cpus)
+    jobs = job_ids(out)
+    return point_states(out, points, queue() if jobs else None, jobs)
+
+
+def print_status(config: RunConfig, out: Path, as_json: bool = False) -> int:
+    from .status import format_status, totals
+
+    rows = status_rows(config, out)
+    if as_json:  # NaN (no sample yet) as null: strict JSON
+        clean = [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()} for r in rows]
+        print(json.dumps({"sweep": str(out), "points": clean, "totals": totals(rows)}, indent=2))
+    else:
+        print(format_status(out, rows))
+    return 0
