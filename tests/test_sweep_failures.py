@@ -49,7 +49,13 @@ def test_a_failed_point_holds_up_only_its_children(tmp_path, parallel, capsys):
     assert (done["strain_reached"].astype(float) > 0.007).all()
     assert list(pd.read_csv(out / "ensemble.csv")["point"]) == ["phi0.45_rate10_frictionless",
                                                                 "phi0.45_rate10_friction"]
-    if parallel == 1:  # report of the sweep: figures of the finished points, a note for the others
+    if parallel == 1:  # --status of a local sweep; report: figures of the finished points, notes for the others
+        capsys.readouterr()
+        assert cli.main(["sweep", "--out", str(out), "--status", "--json"]) == 0
+        st = json.loads(capsys.readouterr().out)
+        assert {p["point"]: p["state"] for p in st["points"]} == status
+        assert st["totals"]["done"] == 2 and st["totals"]["failed"] == 1 and st["totals"]["held"] == 1
+        assert next(p for p in st["points"] if p["point"] == BAD)["error"] == error[BAD]
         assert cli.main(["report", str(out)]) == 0
         page = (out / "report.html").read_text()
         assert f"point {BAD} failed" in page and "point phi0.45_rate15_friction held" in page

@@ -176,7 +176,9 @@ def cmd_sweep(args) -> int:
     if args.plan:
         from .cluster.plan import print_plan
 
-        return print_plan(cfg, args.json)
+        if args.slots is not None and args.slots < 1:
+            raise InputError(f"sweep --plan --slots {args.slots} is not allowed: points at once, an integer >= 1")
+        return print_plan(cfg, args.json, args.slots)
     if args.out is None:
         raise InputError("sweep: --out DIR is required (the sweep directory), unless --plan or --status")
     if args.executor == "slurm":
@@ -335,6 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "projected core-hours and wall hours at cluster.cpus, and the total")
     p.add_argument("--status", action="store_true", help="densesusp sweep DIR --status: per point its state "
                    "(waiting, queued, running, done, failed, held, stopped), strain, last eta_r, job id")
+    p.add_argument("--slots", type=int, help="--plan: points at once for the sweep's wall time (default: all)")
     p.add_argument("--json", action="store_true", help="--status / --plan as JSON")
     p.add_argument("--collect", action="store_true", help=argparse.SUPPRESS)  # the SLURM executor's last job
     p.set_defaults(func=cmd_sweep)

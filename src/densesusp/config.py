@@ -287,7 +287,7 @@ class SweepConfig:
 
     Each frictionless point is sheared from the prepared state; each frictional point continues the frictionless
     point of the same rate and φ with friction switched on (the paper's protocol) for ``friction_strain`` (or the
-    per-rate ``friction_strains``).
+    per-rate ``friction_strains``), at every rate or at ``friction_rates`` only.
     Timesteps (``timesteps`` empty): Δt = min(1e-4, 2e-4/γ̇) frictionless and min(2e-5, …) with friction, the
     explicit stability limits measured with LAMMPS and the native engine (docs/performance.md).
     ``seeds``: replicas, each from its own prepared state (empty: one run with ``system.seed``). ``axes``: more grid
@@ -303,6 +303,7 @@ class SweepConfig:
     timesteps: list[float] = field(default_factory=list)  # per rate; empty: the rule above
     friction_strain: float = 2.0
     friction_strains: list[float] = field(default_factory=list)  # per rate; empty: friction_strain for every rate
+    friction_rates: list[float] = field(default_factory=list)  # the rates with a frictional point; empty: every rate
     parallel: int = 0  # points at once (0: one per core, each on one thread)
     seeds: list[int] = field(default_factory=list)  # replicas (independent prepared states); empty: system.seed
     axes: dict = field(default_factory=dict)  # {"section.key": [values]}: more grid dimensions
@@ -329,6 +330,9 @@ class SweepConfig:
             _check(f"sweep.{name}", v, len(v) in (0, len(self.rates)) and all(x > 0 for x in v),
                    f"empty or one positive value per rate ({len(self.rates)})")
         _check("sweep.friction_strain", self.friction_strain, self.friction_strain > 0, "> 0")
+        _check("sweep.friction_rates", self.friction_rates, all(r in self.rates for r in self.friction_rates)
+               and len(set(self.friction_rates)) == len(self.friction_rates),
+               f"distinct rates of sweep.rates {self.rates} (the rates with a frictional point; empty: every rate)")
         _check("sweep.parallel", self.parallel, isinstance(self.parallel, int) and self.parallel >= 0,
                "an integer >= 0 (0: one point per core)")
         _check("sweep.seeds", self.seeds, len(set(self.seeds)) == len(self.seeds) and all(0 <= s < 2**63 for s in

@@ -99,7 +99,8 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
             strain = sw.strains[k] if sw.strains else config.shear.strain
             base = f"phi{_fmt(phi)}_rate{_fmt(rate)}"
             # a frictional point needs its frictionless parent even when the grid lists friction = [true] only
-            for friction in [False, True] if True in sw.friction else [False]:
+            with_friction = True in sw.friction and (not sw.friction_rates or rate in sw.friction_rates)
+            for friction in [False, True] if with_friction else [False]:
                 point_axes = combo if friction else general
                 name = f"{base}_{'friction' if friction else 'frictionless'}{_axis_tag(point_axes)}{seed_tag(seed)}"
                 if name in points:

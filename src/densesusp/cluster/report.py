@@ -17,7 +17,13 @@ def status_rows(config: RunConfig, out: Path) -> list[dict]:
     cpus = config.cluster.cpus
     points = sweep_points(config.replace(run__threads=cpus), cpus)
     jobs = job_ids(out)
-    return point_states(out, points, queue() if jobs else None, jobs)
+    recorded = {}
+    try:
+        recorded = {r["point"]: (r.get("status", "done"), r.get("error", ""))
+                    for r in json.loads((out / "summary.json").read_text())}
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return point_states(out, points, queue() if jobs else None, jobs, recorded)
 
 
 def print_status(config: RunConfig, out: Path, as_json: bool = False) -> int:

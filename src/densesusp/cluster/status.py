@@ -90,10 +90,13 @@ def _lock_alive(point_dir: Path) -> bool:
     return True
 
 
-def point_states(out: Path, points, queue: dict[str, tuple[str, str]] | None, jobs: dict[str, str]) -> list[dict]:
+def point_states(out: Path, points, queue: dict[str, tuple[str, str]] | None, jobs: dict[str, str],
+                 recorded: dict[str, tuple[str, str]] | None = None) -> list[dict]:
     """One dict per point (name, state, strain reached, target, η_r, job id, error); ``queue``: squeue's
-    {job id: (state, reason)}, None when no scheduler answered; ``jobs``: {point or preparation name: job id}."""
+    {job id: (state, reason)}, None when no scheduler answered; ``jobs``: {point or preparation name: job id};
+    ``recorded``: {name: (status, error)} of the sweep's summary (a local sweep's failures)."""
     rows, state_of = [], {}
+    recorded = recorded or {}
     for p in points:
         d = out / "points" / p.name
         row = {"point": p.name, **progress(d, p.config.shear.strain), "job_id": jobs.get(p.name, ""), "error": ""}
@@ -112,6 +115,8 @@ def point_states(out: Path, points, queue: dict[str, tuple[str, str]] | None, jo
         elif failed.exists():
             state = "failed"
             row["error"] = last_log_line(d) or failed.read_text().strip()
+        elif recorded.get(p.name, ("",))[0] == "failed" and not jobs.get(p.name):
+            state, row["error"] = "failed", recorded[p.name][1]
         elif p.parent and state_of.get(p.parent) in ("failed", "held"):
             state, row["error"] = "held", f"its parent {p.parent} {state_of[p.parent]}"
         elif queue is None and _lock_alive(d):

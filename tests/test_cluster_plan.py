@@ -1,0 +1,91 @@
+"""`sweep --plan`: the cost model against whole runs measured on this machine (docs/performance.md; within 30 %),
+the paper's study as one sweep, and the [cluster] table and the sweep flags refused in one line."""
+
+import json
+
+import pytest
+
+from densesusp import cli
+from densesusp.cluster.plan import makespan, project
+from densesusp.config import RunConfig
+
+# whole runs of docs/performance.md that the model was NOT calibrated on: (N, rate, threads, strain, hours)
+MEASURED = [
+    (16000, 1.0, 1, 60.0, 3.3),     # the γ̇ = 1 series: 2.7-3.7 min per strain, strain 60 in 3.3 h
+    (32000, 1.0, 2, 26.5, 1.85),    # the γ̇ = 1 series: strain 33.5 -> 60 in 1 h 51 min on both cores
+    (108000, 10.0, 2, 60.0, 2.9),   # examples/paper_size.toml: 10,597 steps, ~1 s per step on 2 quiet threads
+]
+
+
+@pytest.mark.parametrize("n, rate, threads, strain, hours", MEASURED)
+def test_the_plan_projects_measured_runs_within_30_percent(n, rate, threads, strain, hours):
+    cfg = RunConfig().replace(system__n_particles=n, shear__rate=rate, shear__strain=strain,
+                              run__integrator="implicit", run__timestep=5e-4)
+    p = project(cfg, threads)
+    assert abs(p["wall_hours"] / hours - 1) < 0.30, p
+    assert p["core_hours"] == pytest.approx(p["wall_hours"] * threads)
+
+
+def test_steps_follow_the_adaptive_step_and_dt_max():
+    """γ̇ = 10 at N = 108,000: the measured 10,597 steps to strain 60 (Δt ≈ 5.7e-4); γ̇ <= 1: Δt = dt_max."""
+    cfg = RunConfig().replace(system__n_particles=108000, shear__rate=10.0, shear__strain=60.0,
+                              run__integrator="implicit", run__timestep=5e-4)
+    assert project(cfg, 2)["steps"] == pytest.approx(10597, rel=0.05)
+    slow = project(cfg.replace(shear__rate=0.1, shear__strain=20.0), 2)
+    assert slow["dt"] == 1e-3 and slow["steps"] == 200000
+    # more threads: less wall time, more core-hours (the measured speed-up is below linear)
+    one, many = project(cfg, 1), project(cfg, 32)
+    assert many["wall_hours"] < one["wall_hours"] < many["core_hours"]
+
+
+def test_makespan_respects_dependencies_and_slots():
+    rows = [{"point": "a", "wall_hours": 2.0, "parent": None}, {"point": "b", "wall_hours": 1.0, "parent": "a"},
+            {"point": "c", "wall_hours": 1.0, "parent": None}]
+    assert makespan(rows, None) == 3.0 and makespan(rows, 1) == 4.0
+
+
+def test_the_paper_study_plan(capsys):
+    assert cli.main(["sweep", "examples/paper_study.toml", "--plan", "--json", "--slots", "16"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    points = plan["points"]
+    assert len(points) == 33 and len(plan["preparations"]) == 3 and plan["cpus"] == 32
+    assert {p["n_particles"] for p in points} == {108000}
+    friction = sorted({p["rate"] for p in points if "_friction_" in p["point"] + "_"
+                       and not p["point"].endswith("frictionless")})
+    assert friction == [0.01, 0.1, 1.0, 10.0]
+    assert plan["total_core_hours"] == pytest.approx(sum(p["core_hours"] for p in points + plan["preparations"]))
+    assert plan["longest_point_hours"] <= plan["total_wall_hours"] < plan["total_core_hours"]
+    assert plan["warnings"] == []  # a checkpoint interval well inside the signal lead
+    assert cli.main(["sweep", "examples/paper_study_2048.toml", "--plan"]) == 0
+    text = capsys.readouterr().out
+    assert text.splitlines()[-1].startswith("total: 33 points") and "phi0.58_rate0.01_friction " in text
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("cluster.time_limit='soon'", "cluster.time_limit = 'soon' is not allowed: a SLURM time"),
+    ("cluster.cpus=0", "cluster.cpus = 0 is not allowed: an integer in [1, 4096]"),
+    ("cluster.signal_lead=90000", "cluster.signal_lead = 90000 is not allowed: an integer number of seconds >= 10 and below cluster.time_limit (86400 s)"),
+    ("cluster.directives=['qos=long']", "cluster.directives[0] = 'qos=long' is not allowed: an sbatch option"),
+    ("cluster.memory='lots'", "cluster.memory = 'lots' is not allowed"),
+    ("cluster.partition='a b'", "cluster.partition = 'a b' is not allowed"),
+    ("cluster.queue='x'", "unknown key(s) ['queue'] in [cluster]"),
+    ("sweep.friction_rates=[5.0]", "sweep.friction_rates = [5.0] is not allowed: distinct rates of sweep.rates"),
+])
+def test_a_bad_cluster_table_is_one_line(setting, message, capsys, tmp_path):
+    code = cli.main(["sweep", "examples/paper_study.toml", "--plan", "--set", setting])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and message in err, err
+
+
+def test_sweep_flags_in_one_line(capsys, tmp_path, monkeypatch):
+    cases = [(["sweep", "examples/tiny.toml"], "--out DIR is required"),
+             (["sweep", str(tmp_path / "none"), "--status"], "does not exist"),
+             (["sweep", str(tmp_path), "--status"], "holds no sweep.toml"),
+             (["sweep", "examples/paper_study.toml", "--plan", "--slots", "0"], "--slots 0 is not allowed")]
+    monkeypatch.setenv("PATH", str(tmp_path))  # no sbatch here
+    cases.append((["sweep", "examples/tiny.toml", "--out", str(tmp_path / "s"), "--executor", "slurm"],
+                  "sbatch is not on PATH"))
+    for argv, message in cases:
+        code = cli.main(argv)
+        err = capsys.readouterr().err.strip()
+        assert code == 2 and len(err.splitlines()) == 1 and message in err, (argv, err)
