@@ -118,7 +118,7 @@ wait $pid; rc=$?
 while kill -0 $pid 2>/dev/null; do wait $pid; rc=$?; done
 echo "densesusp job $SLURM_JOB_ID (return ${{SLURM_RESTART_COUNT:-0}}): exit $rc, warned $warned"
 if [ $rc -eq 0 ]; then exit 0; fi
-if [ $warned -eq 1 ] && [ $rc -eq 143 ]; then
+if [ $warned -eq 1 ] && { [ $rc -eq 143 ] || [ $rc -eq 130 ]; }; then
   if [ "${{SLURM_RESTART_COUNT:-0}}" -ge {max_returns} ]; then
     echo "error: not at its strain after {max_returns} returns (cluster.max_returns): raise cluster.time_limit" \
       >> {log}
