@@ -19,6 +19,9 @@ from densesusp import cli
 POINTS = ["phi0.45_rate10_frictionless", "phi0.45_rate10_friction", "phi0.45_rate15_frictionless",
           "phi0.45_rate15_friction"]
 LONG, CANCELLED = POINTS[0], POINTS[3]
+# SLURM checks time limits every 30 s: warned 59 s before its 1-minute limit, a job hears it 1-31 s after it
+# starts; the long point needs more than 31 s on an idle core (40,000 steps at N = 256), so it comes back at least once
+LONG_STRAIN = 8.0
 STUDY = """\
 [system]
 n_particles = 256
@@ -76,12 +79,12 @@ def wait_for(cluster, out, capsys, done, timeout=240, seen=None):
     """Poll --status (releasing requeued jobs) until ``done(status)``; every status seen goes to ``seen``."""
     deadline = time.time() + timeout
     while time.time() < deadline:
-        cluster.release_requeued()
         st = status(out, capsys)
         if seen is not None:
             seen.append(st)
         if done(st):
             return st
+        cluster.release_requeued()
         time.sleep(1.0)
     raise AssertionError(f"the sweep did not get there in {timeout} s: {states(st)}\n"
                          + cluster.run("squeue", check=False))
@@ -89,7 +92,7 @@ def wait_for(cluster, out, capsys, done, timeout=240, seen=None):
 
 def test_a_sweep_through_slurm_equals_the_local_sweep(slurm, tmp_path, capsys):
     study = tmp_path / "study.toml"
-    study.write_text(STUDY.format(long=4.0, lead=59))
+    study.write_text(STUDY.format(long=LONG_STRAIN, lead=59))
     local = subprocess.Popen([sys.executable, "-m", "densesusp.cli", "sweep", str(study), "--out",
                               str(tmp_path / "local"), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     out = tmp_path / "slurm"
@@ -105,7 +108,7 @@ def test_a_sweep_through_slurm_equals_the_local_sweep(slurm, tmp_path, capsys):
     assert states(after) == {**{p: "done" for p in POINTS[:3]}, CANCELLED: "stopped"}
     # during: the long point running part way, and back in the queue (same job) after its checkpoint
     long_rows = [next(p for p in st["points"] if p["point"] == LONG) for st in seen]
-    assert any(r["state"] == "running" and 0 < r["strain_reached"] < 4.0 for r in long_rows)
+    assert any(r["state"] == "running" and 0 < r["strain_reached"] < LONG_STRAIN for r in long_rows)
     assert any(r["state"] == "queued" and r["strain_reached"] > 0 for r in long_rows)
     assert {r["job_id"] for r in long_rows} == {jobs[LONG]}
     log = (out / "jobs" / f"{LONG}.out").read_text()
@@ -160,3 +163,56 @@ def test_a_failed_point_is_reported_and_its_sibling_finishes(slurm, tmp_path, ca
     table = pd.read_csv(out / "summary.csv", keep_default_na=False)
     assert dict(zip(table["point"], table["status"])) == states(st)
     assert dict(zip(table["point"], table["error"]))[bad] == row["error"]
+
+
+LAMMPS_STUDY = """\
+[system]
+n_particles = 256
+volume_fraction = 0.45
+
+[shear]
+strain = 0.01
+
+[prepare]
+melt_time = 1.5
+quench_time = 0.3
+
+[run]
+engine = "lammps"
+ranks = 2
+sample_every = 10
+trajectory_every = 25
+checkpoint_every = 25
+
+[sweep]
+rates = [10.0]
+timesteps = [2e-5]
+parallel = 1
+
+[cluster]
+time_limit = "10"
+"""
+
+
+def test_a_lammps_point_runs_its_ranks_through_srun(slurm, tmp_path, capsys):
+    from densesusp.engines.lammps_loader import available
+
+    if not available():
+        pytest.skip("LAMMPS (pip install 'densesusp[lammps]') is not available")
+    study = tmp_path / "study.toml"
+    study.write_text(LAMMPS_STUDY)
+    local = subprocess.Popen([sys.executable, "-m", "densesusp.cli", "sweep", str(study), "--out",
+                              str(tmp_path / "local"), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    out = tmp_path / "slurm"
+    assert cli.main(["sweep", str(study), "--out", str(out), "--executor", "slurm"]) == 0
+    name = "phi0.45_rate10_frictionless"
+    script = (out / "jobs" / f"{name}.sh").read_text()
+    assert "#SBATCH --ntasks=2" in script and "DENSESUSP_MPI_LAUNCHER='srun --mpi=pmi2'" in script
+    st = wait_for(slurm, out, capsys, lambda st: (out / "summary.csv").exists(), timeout=180)
+    assert states(st) == {name: "done"}
+    assert local.wait(timeout=180) == 0, local.stderr.read().decode()
+    thermo = (out / "points" / name / "thermo.csv").read_bytes()
+    assert thermo == (tmp_path / "local" / "points" / name / "thermo.csv").read_bytes() and thermo.count(b"\n") == 6
+    assert "on 2 procs" in (out / "points" / name / "lammps" / "log.lammps").read_text()
+    jid = (out / "jobs" / f"{name}.jobid").read_text().strip()
+    assert f"launch task StepId={jid}.0" in (slurm.root / "slurmd.log").read_text()  # a job step: srun

@@ -13,6 +13,7 @@ src/densesusp/cluster/slurm.py, docs/cluster.md).
     directives = ["--qos=long"]  # more sbatch options, one per line
     setup = ["module load python/3.11", "source ~/venvs/densesusp/bin/activate"]  # shell lines before the run
     command = ""                 # how a job calls densesusp ("": this interpreter, python -m densesusp.cli)
+    launcher = "srun --mpi=pmi2" # the MPI launcher of a LAMMPS point with run.ranks > 1 (one task per rank)
 
 Nothing here changes a point's physics: a point's run directory is the same under every executor.
 """
@@ -63,6 +64,7 @@ class ClusterConfig:
     directives: list[str] = field(default_factory=list)
     setup: list[str] = field(default_factory=list)
     command: str = ""
+    launcher: str = "srun --mpi=pmi2"
 
     @property
     def time_limit_s(self) -> int:
@@ -90,5 +92,7 @@ class ClusterConfig:
                    "an sbatch option starting with -- (one per entry, e.g. \"--qos=long\")")
         for k, line in enumerate(self.setup):
             _check(f"setup[{k}]", line, "\n" not in line, "one shell line per entry")
+        _check("launcher", self.launcher, "\n" not in self.launcher and bool(self.launcher.split()),
+               "an MPI launcher of the scheduler, e.g. \"srun --mpi=pmi2\" (LAMMPS points with run.ranks > 1)")
         _check("command", self.command, "\n" not in self.command,
                "one shell command that runs densesusp (\"\": this interpreter's python -m densesusp.cli)")

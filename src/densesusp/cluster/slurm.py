@@ -13,6 +13,8 @@ run.threads = cluster.cpus), its batch script (NAME.sh), the scheduler's output 
   (at most ``cluster.max_returns`` times);
 - a run that fails leaves ``NAME.failed`` (its exit code; the point's run.log says why); its dependants are
   cancelled by the scheduler (``--kill-on-invalid-dep=yes``), the other points go on;
+- a LAMMPS point with ``run.ranks`` > 1 asks for one task per rank and starts them with ``cluster.launcher``
+  (``srun --mpi=pmi2``) in place of mpiexec;
 - a last job (``--dependency=afterany`` on every other) writes summary.csv and ensemble.csv
   (``densesusp sweep OUT --collect``) as the local executor does.
 
@@ -34,6 +36,7 @@ from ..config import RunConfig
 from ..errors import DensesuspError
 from ..rundir import RunDirectory
 from ..sweep import SweepPoint, prepared_path, start_of, sweep_points, usable_state
+from ..engines.lammps import MPI_LAUNCHER_ENV  # how a LAMMPS point's ranks start in a job (srun)
 from .status import finished
 
 ACTIVE = ("PENDING", "RUNNING", "REQUEUED", "REQUEUE_HOLD", "REQUEUE_FED", "SUSPENDED", "COMPLETING",
@@ -81,11 +84,15 @@ def _command(config: RunConfig) -> str:
     return config.cluster.command or f"{shlex.quote(sys.executable)} -m densesusp.cli"
 
 
-def _header(config: RunConfig, name: str, out: Path, requeue: bool) -> list[str]:
+def _header(config: RunConfig, name: str, out: Path, requeue: bool, ranks: int = 1) -> list[str]:
+    """The #SBATCH lines and set-up of a job; ``ranks`` > 1: a LAMMPS point, one task per MPI rank (launched by
+    cluster.launcher), else one task on cluster.cpus cores."""
     c = config.cluster
+    tasks = [f"#SBATCH --ntasks={ranks}", "#SBATCH --cpus-per-task=1"] if ranks > 1 else \
+        ["#SBATCH --ntasks=1", f"#SBATCH --cpus-per-task={c.cpus}"]
     lines = ["#!/bin/bash", f"#SBATCH --job-name=ds-{name}", f"#SBATCH --output={out / 'jobs' / name}.out",
-             "#SBATCH --open-mode=append", f"#SBATCH --time={c.time_limit}", "#SBATCH --ntasks=1",
-             f"#SBATCH --cpus-per-task={c.cpus}", "#SBATCH --kill-on-invalid-dep=yes"]
+             "#SBATCH --open-mode=append", f"#SBATCH --time={c.time_limit}", *tasks,
+             "#SBATCH --kill-on-invalid-dep=yes"]
     if c.memory:
         lines.append(f"#SBATCH --mem={c.memory}")
     if c.partition:
@@ -100,7 +107,11 @@ def _header(config: RunConfig, name: str, out: Path, requeue: bool) -> list[str]
     lines.append(f"# densesusp sweep {out}: {name} (written by densesusp sweep --executor slurm; rerun that command "
                  "to resubmit what is unfinished)")
     lines += list(c.setup)
-    lines += [f"export OMP_NUM_THREADS={c.cpus} NUMBA_NUM_THREADS={c.cpus}", f"cd {shlex.quote(str(out))}"]
+    threads = 1 if ranks > 1 else c.cpus
+    lines.append(f"export OMP_NUM_THREADS={threads} NUMBA_NUM_THREADS={threads}")
+    if ranks > 1:
+        lines.append(f"export {MPI_LAUNCHER_ENV}={shlex.quote(c.launcher)}")
+    lines.append(f"cd {shlex.quote(str(out))}")
     return lines
 
 
@@ -118,7 +129,7 @@ wait $pid; rc=$?
 while kill -0 $pid 2>/dev/null; do wait $pid; rc=$?; done
 echo "densesusp job $SLURM_JOB_ID (return ${{SLURM_RESTART_COUNT:-0}}): exit $rc, warned $warned"
 if [ $rc -eq 0 ]; then exit 0; fi
-if [ $warned -eq 1 ] && { [ $rc -eq 143 ] || [ $rc -eq 130 ]; }; then
+if [ $warned -eq 1 ] && {{ [ $rc -eq 143 ] || [ $rc -eq 130 ]; }}; then
   if [ "${{SLURM_RESTART_COUNT:-0}}" -ge {max_returns} ]; then
     echo "error: not at its strain after {max_returns} returns (cluster.max_returns): raise cluster.time_limit" \
       >> {log}
@@ -139,7 +150,8 @@ def point_script(config: RunConfig, out: Path, p: SweepPoint, start: Path) -> st
            f"{shlex.quote(str(start))}) --quiet")
     body = RUN_BODY.format(failed=f"jobs/{p.name}.failed", log_dir=d, run=run, log=f"{d}/run.log",
                            max_returns=config.cluster.max_returns)
-    return "\n".join(_header(config, p.name, out, requeue=True)) + "\n" + body
+    ranks = p.config.run.ranks if p.config.run.engine == "lammps" else 1
+    return "\n".join(_header(config, p.name, out, requeue=True, ranks=ranks)) + "\n" + body
 
 
 def prepare_script(config: RunConfig, out: Path, name: str) -> str:

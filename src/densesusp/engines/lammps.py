@@ -4,7 +4,8 @@ The run is a LAMMPS input deck generated from the :class:`RunConfig` plus a data
 both are kept in the run directory (``<out>/lammps/run.lmp``, ``start.data``), so ``lmp -in run.lmp`` (from that
 folder) repeats the run unchanged. With ``run.ranks = 1`` the deck runs in-process through the ``lammps`` Python
 module, one ``run`` command per checkpoint interval; with ``run.ranks > 1`` it runs as
-``mpiexec -n <ranks> lmp -in run.lmp`` (the mpich wheel's launcher) in a subprocess. Either way the deck writes its
+``mpiexec -n <ranks> lmp -in run.lmp`` (the mpich wheel's launcher; in a SLURM job of a sweep ``srun``, through
+``DENSESUSP_MPI_LAUNCHER``) in a subprocess. Either way the deck writes its
 samples with ``fix ave/time`` (``thermo.lammps``) and its frames and checkpoints with ``dump custom``
 (``frame.<step>.dump``, ``ckpt.<step>.dump``, 17 significant digits); the engine parses them and hands the
 observer the same thermo rows, per-particle stress and states as the native engine.
@@ -70,6 +71,8 @@ from ..model import DIAMETER, MASS, ForceSettings, active_laws, law_parameters
 from ..state import State
 from .lammps_loader import LammpsUnavailable, available, executable, load_lammps, mpi_library, new_instance  # noqa: F401
 from .lammps_output import THERMO, OutputReader, six_to_tensor
+
+MPI_LAUNCHER_ENV = "DENSESUSP_MPI_LAUNCHER"  # a launcher for run.ranks > 1 in place of mpiexec (e.g. srun)
 
 SUBDIR = "lammps"
 DECK = "run.lmp"
@@ -473,8 +476,11 @@ class LammpsEngine:
         reader.finish(end)
 
     def _run_mpi(self, workdir, reader, observer, end) -> None:
-        cmd = [executable("mpiexec"), "-n", str(self.ranks), executable("lmp"), "-in", DECK, "-nocite",
-               "-screen", "none", "-log", "log.lammps"]
+        # inside a scheduler's job its own launcher (DENSESUSP_MPI_LAUNCHER, e.g. "srun --mpi=pmi2": the SLURM
+        # executor sets it), else the mpich wheel's mpiexec
+        launcher = os.environ.get(MPI_LAUNCHER_ENV, "").split() or [executable("mpiexec")]
+        cmd = [*launcher, "-n", str(self.ranks), executable("lmp"), "-in", DECK, "-nocite", "-screen", "none",
+               "-log", "log.lammps"]
         env = dict(os.environ)
         lib = mpi_library()
         if lib is not None:
