@@ -23,6 +23,10 @@ its frictional children are held (not started), and summary.csv gives it ``statu
 of its run.log in ``error``; the others have ``status`` done. A sweep that is interrupted picks up where it stopped: finished points are skipped, unfinished ones resume from
 their checkpoints, and a prepared state left empty or unreadable by a kill is prepared again.
 
+Where the points run is an executor's business (src/densesusp/cluster/, docs/cluster.md): this machine
+(:mod:`densesusp.cluster.local`, ``run_sweep``) or SLURM, each point one job (``densesusp sweep --executor
+slurm``); ``densesusp sweep DIR --status`` says what each point is doing, ``--plan`` what the sweep will cost.
+
 The steady flag of a run is :func:`densesusp.analysis.steady.steady_test` on its viscosity over the window: false
 when the transient reaches into the window or the window's halves disagree (summary column ``steady_reason``).
 """

@@ -4,7 +4,7 @@ A point's state comes from its files and, for a sweep submitted to SLURM, from t
 
     done     its checkpoint is at the run's end (run.json: end step or strain)
     failed   its job ended with an error (jobs/NAME.failed; the last lines of its run.log say why)
-    held     its parent failed or was held: it cannot start until the parent is rerun
+    held     its parent failed or was held (or its preparation failed): it cannot start until that is rerun
     waiting  its job is queued behind a dependency (its parent, or the preparation of its start)
     queued   its job is queued (or requeued after a checkpoint near its time limit)
     running  its job runs (or, local executor, a process holds its run.lock)
@@ -72,10 +72,10 @@ def progress(point_dir: Path, target: float) -> dict:
             "eta_r": 1.0 + row["viscosity"] if "viscosity" in row else float("nan")}
 
 
-def last_log_line(point_dir: Path) -> str:
+def last_log_line(point_dir: Path, name: str = "run.log") -> str:
     """The last non-empty line of a point's run.log ("" without one)."""
     try:
-        lines = [line.strip() for line in (Path(point_dir) / "run.log").read_text(errors="replace").splitlines()]
+        lines = [line.strip() for line in (Path(point_dir) / name).read_text(errors="replace").splitlines()]
     except OSError:
         return ""
     return next((line for line in reversed(lines) if line), "")
@@ -119,6 +119,9 @@ def point_states(out: Path, points, queue: dict[str, tuple[str, str]] | None, jo
             state, row["error"] = "failed", recorded[p.name][1]
         elif p.parent and state_of.get(p.parent) in ("failed", "held"):
             state, row["error"] = "held", f"its parent {p.parent} {state_of[p.parent]}"
+        elif not p.parent and (out / "jobs" / f"prepare_{p.prepared}.failed").exists():
+            state = "held"
+            row["error"] = f"its preparation failed: {last_log_line(out / 'prepared' / p.prepared, 'prepare.log')}"
         elif queue is None and _lock_alive(d):
             state = "running"
         else:
