@@ -170,7 +170,8 @@ class NativeEngine:
         checkpoints to ``observer`` on their step triggers (:mod:`densesusp.engines.base`).
 
         The last step also writes a frame and a checkpoint. The neighbour list is rebuilt after every checkpoint
-        so that a run resumed from it follows the uninterrupted one bit for bit. With ``run.spatial_sort`` the
+        so that a run resumed from it follows the uninterrupted one bit for bit; an observer's ``stop_requested``
+        (SIGTERM) ends the run at the next of these checkpoints, a state the uninterrupted run passes through. With ``run.spatial_sort`` the
         steps act on a working copy in spatial order (:mod:`.ordering`), re-sorted after every checkpoint as a
         resumed run sorts at its start; ``state`` and the observer see particle-ID order, brought up to date at
         every sample, frame and checkpoint and at the end.
@@ -203,13 +204,12 @@ class NativeEngine:
                     observer.on_sample(state, self.observables(work))
                 if want_frame:
                     self._frame(work, state, observer)
-                stop = getattr(observer, "stop_requested", False)  # SIGTERM: checkpoint here and return
-                if nxt % ce == 0 or nxt == end or stop:
+                if nxt % ce == 0 or nxt == end:
                     self.store_contacts(work)
                     self._publish(work, state)
                     saved = self.saved_forces()
                     observer.on_checkpoint(state, saved)
-                    if stop:
+                    if getattr(observer, "stop_requested", False):  # SIGTERM: stop at this scheduled checkpoint
                         break
                     if sorting:  # re-sort from the checkpoint, as a run resumed from it does
                         work = self._begin(state, saved, True)
