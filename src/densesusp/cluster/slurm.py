@@ -125,8 +125,10 @@ trap 'kill -TERM $pid 2>/dev/null' TERM
 mkdir -p {log_dir}
 {run} >> {log} 2>&1 &
 pid=$!
+# a trapped signal interrupts wait (status > 128): wait while the run lives, then once more for its own status
+wait $pid
+while kill -0 $pid 2>/dev/null; do wait $pid; done
 wait $pid; rc=$?
-while kill -0 $pid 2>/dev/null; do wait $pid; rc=$?; done
 echo "densesusp job $SLURM_JOB_ID (return ${{SLURM_RESTART_COUNT:-0}}): exit $rc, warned $warned"
 if [ $rc -eq 0 ]; then exit 0; fi
 if [ $warned -eq 1 ] && {{ [ $rc -eq 143 ] || [ $rc -eq 130 ]; }}; then
