@@ -99,6 +99,8 @@ def test_a_sweep_through_slurm_equals_the_local_sweep(slurm, tmp_path, capsys):
     assert cli.main(["sweep", str(study), "--out", str(out), "--executor", "slurm"]) == 0
     before = status(out, capsys)
     assert set(states(before).values()) <= {"waiting", "queued"} and before["totals"]["done"] == 0
+    assert [(r["preparation"], r["state"] in ("queued", "running")) for r in before["preparations"]] == [
+        ("phi0.45", True)]
     jobs = {p["point"]: p["job_id"] for p in before["points"]}
     assert all(jobs.values()) and len(set(jobs.values())) == 4
     slurm.run("scancel", jobs[CANCELLED])  # waiting for its parent: cancelled before it ran
@@ -143,6 +145,7 @@ def test_a_sweep_through_slurm_equals_the_local_sweep(slurm, tmp_path, capsys):
     assert cli.main(["sweep", str(out), "--status"]) == 0
     text = capsys.readouterr().out
     assert "total: 4 points: 4 done" in text and f"{LONG} " in text and jobs[LONG] in text
+    assert text.strip().splitlines()[-1].startswith("preparations: phi0.45 done (job ")
 
 
 def test_a_failed_point_is_reported_and_its_sibling_finishes(slurm, tmp_path, capsys):
