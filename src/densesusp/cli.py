@@ -326,7 +326,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="a grid of shear rates x volume fractions x friction from one prepared state",
                        description="Run every point of the [sweep] section (rates, volume_fractions, friction, "
                                    "strains, timesteps) as a resumable run directory under OUT/points/, then write "
-                                   "OUT/summary.csv. Run it again to pick up an interrupted sweep.")
+                                   "OUT/summary.csv. Run it again to pick up an interrupted sweep. A failed point is "
+                                   "marked in summary.csv and the others run. --executor slurm: each point one SLURM "
+                                   "job; --plan: its cost first; --status: what each point is doing "
+                                   "(docs/cluster.md).")
     common(p, config_required=False)
     p.add_argument("--out", type=Path, help="sweep directory")
     p.add_argument("--parallel", type=int, help="points at once (default sweep.parallel; 0: one per core)")
