@@ -56,9 +56,13 @@ def test_the_paper_study_plan(capsys):
     assert plan["total_core_hours"] == pytest.approx(sum(p["core_hours"] for p in points + plan["preparations"]))
     assert plan["longest_point_hours"] <= plan["total_wall_hours"] < plan["total_core_hours"]
     assert plan["warnings"] == []  # a checkpoint interval well inside the signal lead
+    assert len(plan["notes"]) == 1 and "extrapolates the speed-up measured at 2 threads" in plan["notes"][0]
     assert cli.main(["sweep", "examples/paper_study_2048.toml", "--plan"]) == 0
-    text = capsys.readouterr().out
+    text = capsys.readouterr().out  # one core per point: measured, no note
     assert text.splitlines()[-1].startswith("total: 33 points") and "phi0.58_rate0.01_friction " in text
+    # a checkpoint interval longer than the signal lead is said
+    assert cli.main(["sweep", "examples/paper_study.toml", "--plan", "--set", "run.checkpoint_every=100000"]) == 0
+    assert "warning: a checkpoint interval (run.checkpoint_every = 100000" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("setting, message", [

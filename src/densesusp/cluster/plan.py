@@ -124,8 +124,13 @@ def plan(config: RunConfig, slots: int | None = None) -> dict:
                         f"steps) takes ~{interval:.0f} s at {slowest['point']}, more than cluster.signal_lead = "
                         f"{c.signal_lead} s: a job told to stop near its time limit may not reach its next "
                         "checkpoint; lower run.checkpoint_every or raise cluster.signal_lead")
+    notes = []
+    if c.cpus > 2:
+        notes.append(f"note: the cost at {c.cpus} cores extrapolates the speed-up measured at 2 threads "
+                     f"({SPEEDUP_2['implicit']}x implicit, {SPEEDUP_2['verlet']}x Verlet) as threads^a; time one "
+                     "point on the cluster first (docs/cluster.md)")
     return {"points": rows, "preparations": list(prep.values()), "cpus": c.cpus, "slots": slots,
-            "checkpoint_interval_s": interval, "warnings": warnings,
+            "checkpoint_interval_s": interval, "warnings": warnings, "notes": notes,
             "total_core_hours": sum(r["core_hours"] for r in every),
             "total_wall_hours": makespan(every, slots), "longest_point_hours": max(r["wall_hours"] for r in rows)}
 
@@ -158,7 +163,7 @@ def format_plan(result: dict) -> str:
     lines.append(f"total: {len(result['points'])} points, {result['total_core_hours']:.4g} core-hours at "
                  f"{result['cpus']} cores per point; {result['total_wall_hours']:.4g} wall hours with {at_once} "
                  f"(the longest point {result['longest_point_hours']:.4g} h); model: densesusp/cluster/plan.py")
-    return "\n".join(lines + result["warnings"])
+    return "\n".join(lines + result["notes"] + result["warnings"])
 
 
 def print_plan(config: RunConfig, as_json: bool = False, slots: int | None = None) -> int:
