@@ -49,7 +49,12 @@ class Cluster:
                 self.run("scontrol", "update", f"JobId={jid}", "StartTime=now", check=False)
 
     def stop(self) -> None:
+        """Cancel every job, wait (10 s at most) until the queue is empty so that no job step outlives slurmd, then
+        stop the daemons."""
         self.run("scancel", "-u", "root", check=False)
+        deadline = time.time() + 10
+        while time.time() < deadline and self.run("squeue", "-h", check=False).strip():
+            time.sleep(0.5)
         for pid_file in reversed(self.pids):
             try:
                 os.kill(int(pid_file.read_text().split()[0]), signal.SIGTERM)
