@@ -35,6 +35,9 @@ examples:
   densesusp report runs/quick                                # the answer, figures, 3D view: report.html
   densesusp view runs/quick --frame -1                       # the interactive 3D view alone: view.html
   densesusp sweep examples/sweep.toml --out runs/sweep       # rates x phi x friction, resumable
+  densesusp sweep examples/paper_study.toml --plan           # the study's core-hours, nothing run
+  densesusp sweep examples/paper_study.toml --out runs/paper --executor slurm   # one job per point
+  densesusp sweep runs/paper --status                        # per point: state, strain, eta_r, job
   densesusp run examples/implicit.toml --out runs/order      # implicit integrator (adaptive dt): rate 10, strain 60
 
 integrators (run.integrator): "verlet" (default, dt = 2e-5 at rate 10 or with friction) or "implicit" (pair drag
@@ -154,22 +157,77 @@ def cmd_prepare(args) -> int:
     return 0
 
 
+def _sweep_directory(args) -> Path:
+    """The sweep directory of --status / --collect: the positional argument or --out, holding sweep.toml."""
+    given = args.out if args.out is not None else args.config
+    flag = "--status" if args.status else "--collect"
+    if given is None:
+        raise InputError(f"sweep {flag}: give the sweep directory (densesusp sweep DIR {flag})")
+    directory = _check_directory(given, f"sweep {flag}: directory")
+    if not (directory / "sweep.toml").is_file():
+        raise InputError(f"sweep {flag}: {str(directory)!r} holds no sweep.toml: give a directory written by "
+                         "densesusp sweep")
+    return directory
+
+
 def cmd_sweep(args) -> int:
     from .rundir import RunDirectory
     from .sweep import run_sweep
 
+    if args.status or args.collect:
+        directory = _sweep_directory(args)
+        cfg = RunConfig.load(directory / "sweep.toml")
+        if args.collect:
+            from .sweep import collect
+
+            collect(cfg, directory)
+            print(f"summary: {directory / 'summary.csv'}", file=sys.stderr)
+            return 0
+        from .cluster.report import print_status
+
+        return print_status(cfg, directory, args.json)
     cfg = _load(args)
+    if args.plan:
+        from .cluster.plan import print_plan
+
+        if args.slots is not None and args.slots < 1:
+            raise InputError(f"sweep --plan --slots {args.slots} is not allowed: points at once, an integer >= 1")
+        return print_plan(cfg, args.json, args.slots)
+    if args.out is None:
+        raise InputError("sweep: --out DIR is required (the sweep directory), unless --plan or --status")
     RunDirectory(args.out, "sweep directory").create().refuse_kind("run", "prepare")
+    if args.executor == "slurm":
+        from .cluster.slurm import submit
+
+        submit(cfg, args.out, log=lambda m: print(m, file=sys.stderr))
+        return 0
     rows = run_sweep(cfg, args.out, args.parallel, log=lambda m: print(m, file=sys.stderr), progress=not args.quiet)
     # eta_r as in summary.csv, ± its block standard error; eta_r_nb leaves out the zero-mean Brownian virial
     print(f"{'point':36s} {'Pe':>7s} {'eta_r':>9s} {'+-se':>7s} {'eta_r_nb':>9s} {'+-se':>7s} {'ordered':>8s} "
           f"{'strain':>7s} steady")
     for r in rows:
+        if r.get("status", "done") != "done":
+            print(f"{r['point']:36s} {r['peclet']:7.3g} {r['status'].upper()}: {r['error']}")
+            continue
         nb, nb_se = r.get("eta_r_nonbrownian_mean", float("nan")), r.get("eta_r_nonbrownian_sem", float("nan"))
         print(f"{r['point']:36s} {r['peclet']:7.3g} {r['eta_r_mean']:9.3f} {r['eta_r_sem']:7.2f} {nb:9.3f} "
               f"{nb_se:7.2f} {r['ordered_fraction']:8.3f} {r['strain_reached']:7.3g} {r['steady']}")
     print(f"summary: {Path(args.out) / 'summary.csv'}", file=sys.stderr)
-    return 0
+    return _sweep_failures(rows)
+
+
+def _sweep_failures(rows: list[dict]) -> int:
+    """0, or one line naming the failed points (the others ran) and EXIT_ERROR."""
+    failed = [r for r in rows if r.get("status") == "failed"]
+    if not failed:
+        return 0
+    held = sum(r.get("status") == "held" for r in rows)
+    print(f"densesusp: error: sweep: {len(failed)} of {len(rows)} point(s) failed"
+          + (f" ({held} held: their parent failed)" if held else "") + ": "
+          + "; ".join(f"{r['point']}: {r['error']}" for r in failed)
+          + "; see each point's run.log, fix the cause and run the same command again (finished points are kept)",
+          file=sys.stderr)
+    return EXIT_ERROR
 
 
 def _check_directory(path: Path, what: str) -> Path:
@@ -210,7 +268,8 @@ def cmd_report(args) -> int:
     from .report import write_report
 
     directory = _check_directory(args.directory, "report: directory")
-    if not ((directory / "summary.json").exists() and (directory / "points").is_dir()):
+    if not ((directory / "sweep.toml").exists() or (directory / "summary.json").exists()) or not (
+            directory / "points").is_dir():  # a sweep: write_report says what it lacks
         _check_run_directory(directory, "report: run directory")
     print(write_report(directory))
     return 0
@@ -297,10 +356,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="a grid of shear rates x volume fractions x friction from one prepared state",
                        description="Run every point of the [sweep] section (rates, volume_fractions, friction, "
                                    "strains, timesteps) as a resumable run directory under OUT/points/, then write "
-                                   "OUT/summary.csv. Run it again to pick up an interrupted sweep.")
+                                   "OUT/summary.csv. Run it again to pick up an interrupted sweep. A failed point is "
+                                   "marked in summary.csv and the others run. --executor slurm: each point one SLURM "
+                                   "job; --plan: its cost first; --status: what each point is doing "
+                                   "(docs/cluster.md).")
     common(p, config_required=False)
-    p.add_argument("--out", required=True, type=_out_path, help="sweep directory")
+    p.add_argument("--out", type=_out_path, help="sweep directory (required unless --plan or --status)")
     p.add_argument("--parallel", type=int, help="points at once (default sweep.parallel; 0: one per core)")
+    p.add_argument("--executor", choices=["local", "slurm"], default="local",
+                   help="local: the points on this machine (default); slurm: each point one batch job, "
+                        "checkpointed and requeued near its time limit ([cluster] table; docs/cluster.md)")
+    p.add_argument("--plan", action="store_true", help="no simulation: per point N, integrator, dt, steps and the "
+                   "projected core-hours and wall hours at cluster.cpus, and the total")
+    p.add_argument("--status", action="store_true", help="densesusp sweep DIR --status: per point its state "
+                   "(waiting, queued, running, done, failed, held, stopped), strain, last eta_r, job id")
+    p.add_argument("--slots", type=int, help="--plan: points at once for the sweep's wall time (default: all)")
+    p.add_argument("--json", action="store_true", help="--status / --plan as JSON")
+    p.add_argument("--collect", action="store_true", help=argparse.SUPPRESS)  # the SLURM executor's last job
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("report", help="the paper's figures and a self-contained report.html for a run or sweep")

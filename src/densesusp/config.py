@@ -1,7 +1,7 @@
 """Run configuration: every parameter of shared/MODEL.md, typed, with the paper's defaults, validated on load.
 
 A run is described by one TOML file with the sections ``[system]``, ``[model]``, ``[shear]``, ``[prepare]`` and
-``[run]``. Every key is optional; unknown sections or keys are an error that names them. A wrong value raises
+``[run]`` (a sweep adds ``[sweep]`` and, for its jobs on a scheduler, ``[cluster]``: config_cluster.py). Every key is optional; unknown sections or keys are an error that names them. A wrong value raises
 :class:`ConfigError` naming the parameter, its value and what is allowed.
 
 Derived quantities (all in reduced units d = m = kT_ref = 1, η0 in sqrt(m ε)/d²):
@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from . import registry, schema
+from .config_cluster import ClusterConfig
 from .config_toml import section_table, toml_document
 from .errors import ConfigError  # noqa: F401  (re-exported: raised by every check below)
 
@@ -300,7 +301,7 @@ class SweepConfig:
 
     Each frictionless point is sheared from the prepared state; each frictional point continues the frictionless
     point of the same rate and φ with friction switched on (the paper's protocol) for ``friction_strain`` (or the
-    per-rate ``friction_strains``).
+    per-rate ``friction_strains``), at every rate or at ``friction_rates`` only.
     Timesteps (``timesteps`` empty): Δt = min(1e-4, 2e-4/γ̇) frictionless and min(2e-5, …) with friction, the
     explicit stability limits measured with LAMMPS and the native engine (docs/performance.md).
     ``seeds``: replicas, each from its own prepared state (empty: one run with ``system.seed``). ``axes``: more grid
@@ -316,6 +317,7 @@ class SweepConfig:
     timesteps: list[float] = field(default_factory=list)  # per rate; empty: the rule above
     friction_strain: float = 2.0
     friction_strains: list[float] = field(default_factory=list)  # per rate; empty: friction_strain for every rate
+    friction_rates: list[float] = field(default_factory=list)  # the rates with a frictional point; empty: every rate
     parallel: int = 0  # points at once (0: one per core, each on one thread)
     seeds: list[int] = field(default_factory=list)  # replicas (independent prepared states); empty: system.seed
     axes: dict = field(default_factory=dict)  # {"section.key": [values]}: more grid dimensions
@@ -342,6 +344,9 @@ class SweepConfig:
             _check(f"sweep.{name}", v, len(v) in (0, len(self.rates)) and all(x > 0 for x in v),
                    f"empty or one positive value per rate ({len(self.rates)})")
         _check("sweep.friction_strain", self.friction_strain, self.friction_strain > 0, "> 0")
+        _check("sweep.friction_rates", self.friction_rates, all(r in self.rates for r in self.friction_rates)
+               and len(set(self.friction_rates)) == len(self.friction_rates),
+               f"distinct rates of sweep.rates {self.rates} (the rates with a frictional point; empty: every rate)")
         _check("sweep.parallel", self.parallel, isinstance(self.parallel, int) and self.parallel >= 0,
                "an integer >= 0 (0: one point per core)")
         _check("sweep.seeds", self.seeds, len(set(self.seeds)) == len(self.seeds) and all(0 <= s < 2**63 for s in
@@ -355,7 +360,7 @@ class SweepConfig:
         for key, values in self.axes.items():
             section, _, name = key.partition(".")
             known = {f.name: {sf.name for sf in fields(f.default_factory)} for f in fields(RunConfig)}
-            _check(f"sweep.axes[{key!r}]", key, section in known and section != "sweep" and name in known[section],
+            _check(f"sweep.axes[{key!r}]", key, section in known and section not in ("sweep", "cluster") and name in known[section],
                    "a key 'section.name' of [system], [model], [shear], [prepare] or [run]")
             _check(f"sweep.axes[{key!r}]", key, key not in own, f"not an axis: use sweep.{own.get(key)}")
             _check(f"sweep.axes[{key!r}]", values, isinstance(values, list) and len(values) > 0
@@ -380,6 +385,7 @@ class RunConfig:
     prepare: PrepareConfig = field(default_factory=PrepareConfig)
     run: RunSettings = field(default_factory=RunSettings)
     sweep: SweepConfig = field(default_factory=SweepConfig)
+    cluster: ClusterConfig = field(default_factory=ClusterConfig)  # sweep points as scheduler jobs (docs/cluster.md)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -431,7 +437,7 @@ class RunConfig:
         return 1e4 * self.shear.rate_scale * math.sqrt(self.model.kT if self.model.kT > 0 else 1.0)
 
     def validate(self) -> "RunConfig":
-        for section in (self.system, self.model, self.shear, self.prepare, self.run, self.sweep):
+        for section in (self.system, self.model, self.shear, self.prepare, self.run, self.sweep, self.cluster):
             section.validate()
         box = self.box_length
         minimum = 2.0 * (INTERACTION_RANGE + self.run.skin)

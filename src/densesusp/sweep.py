@@ -18,30 +18,38 @@ and a seed as ``_seed<s>`` (no seed suffix when ``sweep.seeds`` is empty).
 
 Frictionless points run in parallel on the local cores (``sweep.parallel``; ``run.threads = 0`` shares the cores
 among the points, a nonzero value is kept); a frictional point starts as soon as its frictionless parent is done.
-A sweep that is interrupted picks up where it stopped: finished points are skipped, unfinished ones resume from
-their checkpoints, and a prepared state left empty or unreadable by a kill is prepared again.
+A point that fails (a bad state, a blow-up, a crash of its process) is isolated: every other point still runs,
+its frictional children are held (not started), and summary.csv gives it ``status`` failed (held) with the last line
+of its run.log in ``error``; the others have ``status`` done. A sweep that is interrupted picks up where it
+stopped: finished points are skipped, unfinished ones resume from their checkpoints, and a prepared state left
+empty or unreadable by a kill is prepared again.
 
 The η_r of a run and its steady flag are :func:`densesusp.analysis.steady.steady_viscosity` (the same number as
 ``densesusp analyze`` and ``report``): false when the transient reaches into the window, the window's halves
 disagree, the viscosity is not positive or its error exceeds it (summary column ``steady_reason``). ensemble.csv
 averages every measured column over the seeds (:func:`seed_mean`; docs/data_model.md).
+
+Where the points run is an executor's business (src/densesusp/cluster/, docs/cluster.md): this machine
+(:mod:`densesusp.cluster.local`, ``run_sweep``) or SLURM, each point one job (``densesusp sweep --executor
+slurm``); ``densesusp sweep DIR --status`` says what each point is doing, ``--plan`` what the sweep will cost.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import logging
 import math
-import multiprocessing
 import os
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .config import RunConfig
+from .cluster.status import last_log_line, point_states
+from .config_cluster import ClusterConfig
 from .errors import ConfigError
 from .registry import capabilities
 
@@ -98,7 +106,8 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
             strain = sw.strains[k] if sw.strains else config.shear.strain
             base = f"phi{_fmt(phi)}_rate{_fmt(rate)}"
             # a frictional point needs its frictionless parent even when the grid lists friction = [true] only
-            for friction in [False, True] if True in sw.friction else [False]:
+            with_friction = True in sw.friction and (not sw.friction_rates or rate in sw.friction_rates)
+            for friction in [False, True] if with_friction else [False]:
                 point_axes = combo if friction else general
                 name = f"{base}_{'friction' if friction else 'frictionless'}{_axis_tag(point_axes)}{seed_tag(seed)}"
                 if name in points:
@@ -112,6 +121,7 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
                     cfg = config.replace(**over)
                 except ConfigError as exc:
                     raise ConfigError(f"sweep point {name}: {exc}") from None
+                cfg = dataclasses.replace(cfg, cluster=ClusterConfig())  # where it runs is not part of a point
                 parent = f"{base}_frictionless{_axis_tag(general)}{seed_tag(seed)}" if friction else None
                 group = name[: len(name) - len(seed_tag(seed))] if sw.seeds else name
                 points[name] = SweepPoint(name, phi, rate, friction, cfg, parent, seed, dict(point_axes), prepared,
@@ -119,11 +129,11 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
     return list(points.values())
 
 
-def _prepared_path(out: Path, point: SweepPoint) -> Path:
+def prepared_path(out: Path, point: SweepPoint) -> Path:
     return out / "prepared" / point.prepared / "prepared.gsd"
 
 
-def _usable_state(path: Path) -> bool:
+def usable_state(path: Path) -> bool:
     """A prepared.gsd that exists and holds a readable frame (a kill during preparation can leave it empty)."""
     if not path.is_file() or path.stat().st_size == 0:
         return False
@@ -137,24 +147,46 @@ def _usable_state(path: Path) -> bool:
 
 
 def _run_point(point_config_toml: str, point_dir: str, start: str) -> str:
-    """Worker: run (or resume) one point; returns its directory. Top-level so it pickles."""
+    """Worker: run (or resume) one point; returns its directory. Top-level so it pickles. A failure is also the
+    last line of the point's run.log (``error: ...``), which summary.csv quotes."""
     import tempfile
 
     from .simulation import run
 
-    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
-        fh.write(point_config_toml)
-        path = fh.name
-    try:
-        cfg = RunConfig.load(path)
-    finally:
-        os.unlink(path)
     log_path = Path(point_dir) / "run.log"
     Path(point_dir).mkdir(parents=True, exist_ok=True)
     with open(log_path, "a") as log:
-        run(cfg, point_dir, start if not (Path(point_dir) / "checkpoint.npz").exists() else None, progress=False,
-            prepare_log=lambda m: print(m, file=log, flush=True))
+        try:
+            with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
+                fh.write(point_config_toml)
+                path = fh.name
+            try:
+                cfg = RunConfig.load(path)
+            finally:
+                os.unlink(path)
+            run(cfg, point_dir, start if not (Path(point_dir) / "checkpoint.npz").exists() else None,
+                progress=False, prepare_log=lambda m: print(m, file=log, flush=True))
+        except Exception as exc:
+            print(f"error: {error_line(exc)}", file=log, flush=True)
+            raise
     return point_dir
+
+
+def error_line(exc: BaseException) -> str:
+    """One line for a point's failure: the message of an expected error, else the exception's type and text."""
+    from .errors import DensesuspError
+
+    text = " ".join(str(exc).split())
+    return text if isinstance(exc, DensesuspError) and text else f"{type(exc).__name__}: {text}"
+
+
+def failed_row(point: SweepPoint, status: str, error: str) -> dict:
+    """The summary row of a point that did not finish: its identity, ``status`` (failed / held) and why."""
+    row = {"point": point.name, "group": point.group, "seed": point.seed, "volume_fraction": point.volume_fraction,
+           "rate": point.rate, "peclet": point.peclet, "friction": point.friction, "parent": point.parent,
+           "status": status, "error": error}
+    row.update(point.axes)
+    return row
 
 
 def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = None, log=logger.info,
@@ -185,56 +217,70 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
         if not p.friction:
             preparations.setdefault(p.prepared, p)
     for name, p in preparations.items():
-        path = _prepared_path(out, p)
-        if not _usable_state(path):
+        path = prepared_path(out, p)
+        if not usable_state(path):
             log(f"sweep: preparing the amorphous start {name} (phi = {p.volume_fraction}, seed {p.seed})")
             path.unlink(missing_ok=True)
             prepare(p.config, path.parent, log=log, progress=progress)
-    by_name = {p.name: p for p in points}
-    children = {p.name: [c for c in points if c.parent == p.name] for p in points if not p.friction}
     from .progress import Progress
 
     bar = Progress(len(points), 0, progress, "sweep", "point")
     n_done = 0
 
     def job(p: SweepPoint):
-        point_dir = out / "points" / p.name
-        if p.parent:
-            start = str(out / "points" / by_name[p.parent].name / "trajectory.gsd")
-        else:
-            start = str(_prepared_path(out, p))
-        return p.config.to_toml(), str(point_dir), start
+        return p.config.to_toml(), str(out / "points" / p.name), str(start_of(out, p, points))
 
-    def finished(name: str) -> None:
+    def finished(name: str, outcome) -> None:
         nonlocal n_done
         n_done += 1
         bar.update(n_done)
-        log(f"sweep: point {name} done")
+        log(f"sweep: point {name} {outcome.status}" + (f": {outcome.error}" if outcome.error else ""))
 
-    # a frictional point starts as soon as its frictionless parent is done (not after all of them)
-    roots = [p for p in points if not p.friction]
-    if workers == 1:
-        for p in roots:
-            for q in [p] + children[p.name]:
-                _run_point(*job(q))
-                finished(q.name)
-    else:
-        # spawn, not fork: the parent may already run numba's OpenMP threads (it prepared the start state),
-        # and GNU OpenMP aborts a forked child
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            pending = {pool.submit(_run_point, *job(p)): p for p in roots}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    p = pending.pop(fut)
-                    fut.result()
-                    finished(p.name)
-                    for c in children.get(p.name, []):
-                        pending[pool.submit(_run_point, *job(c))] = c
+    # a frictional point starts as soon as its frictionless parent is done (not after all of them); a failed
+    # point holds up its own children only
+    from .cluster.local import run_tasks
+
+    describe = (lambda name, exc: last_log_line(out / "points" / name) or error_line(exc))
+    outcomes = run_tasks([(p.name, p.parent, job(p)) for p in points], _run_point, workers, describe, finished)
     bar.close()
-    rows = [summarize_point(out / "points" / p.name, p) for p in points]
+    rows = summary_rows(out, points, outcomes)
     write_summary(out, rows)
-    write_ensemble(out, ensemble(rows))
+    write_ensemble(out, ensemble([r for r in rows if r.get("status") == "done"]))
+    return rows
+
+
+def start_of(out: Path, point: SweepPoint, points: list[SweepPoint]) -> Path:
+    """Where a point starts: its frictionless parent's end state (trajectory.gsd), else its prepared state."""
+    if point.parent:
+        return out / "points" / point.parent / "trajectory.gsd"
+    return prepared_path(out, point)
+
+
+def summary_rows(out: Path, points: list[SweepPoint], outcomes: dict | None = None) -> list[dict]:
+    """summary.csv's rows: a finished point's :func:`summarize_point`, the others' :func:`failed_row` (their
+    state from ``outcomes`` {name: Outcome} or, without, from their files: cluster/status.py)."""
+    if outcomes is None:
+        states = point_states(out, points, None, {})
+        outcomes = {r["point"]: (r["state"], r["error"]) for r in states}
+    else:
+        outcomes = {name: (o.status, o.error) for name, o in outcomes.items()}
+    rows = []
+    for p in points:
+        status, error = outcomes[p.name]
+        if status == "stopped":
+            error = error or "not at its strain and not running: run the sweep's command again to finish it"
+        rows.append(summarize_point(out / "points" / p.name, p) if status == "done" else failed_row(p, status, error))
+    return rows
+
+
+def collect(config: RunConfig, out_dir: str | Path) -> list[dict]:
+    """summary.csv/json and ensemble.csv/json of a sweep directory from its points' files (the SLURM executor's
+    last job, ``densesusp sweep DIR --collect``)."""
+    out = Path(out_dir)
+    threads = config.cluster.cpus
+    rows = summary_rows(out, sweep_points(config.replace(run__threads=threads), threads))
+    write_summary(out, rows)
+    write_ensemble(out, ensemble([r for r in rows if r.get("status") == "done"]))
     return rows
 
 
@@ -266,6 +312,7 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
         "point": point_dir.name, "group": point.group if point else point_dir.name,
         "seed": cfg.system.seed, "volume_fraction": cfg.system.volume_fraction, "rate": cfg.shear.rate,
         "peclet": cfg.peclet, "friction": cfg.model.friction, "parent": point.parent if point else None,
+        "status": "done", "error": "",
     }
     row.update(point.axes if point else {})
     eta = stats.get("eta_r", nan)

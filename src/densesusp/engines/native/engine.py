@@ -170,7 +170,8 @@ class NativeEngine:
         checkpoints to ``observer`` on their step triggers (:mod:`densesusp.engines.base`).
 
         The last step also writes a frame and a checkpoint. The neighbour list is rebuilt after every checkpoint
-        so that a run resumed from it follows the uninterrupted one bit for bit. With ``run.spatial_sort`` the
+        so that a run resumed from it follows the uninterrupted one bit for bit; an observer's ``stop_requested``
+        (SIGTERM) ends the run at the next of these checkpoints, a state the uninterrupted run passes through. With ``run.spatial_sort`` the
         steps act on a working copy in spatial order (:mod:`.ordering`), re-sorted after every checkpoint as a
         resumed run sorts at its start; ``state`` and the observer see particle-ID order, brought up to date at
         every sample, frame and checkpoint and at the end.
