@@ -1,6 +1,11 @@
+import dataclasses
+import math
+
 import pytest
 
+from densesusp import config_rules
 from densesusp.config import ConfigError, RunConfig
+from densesusp.config_toml import apply_overrides, section_table
 
 
 def test_defaults_are_the_papers():
@@ -66,3 +71,123 @@ def test_sweep_lists_are_typed_and_validated(tmp_path):
     p.write_text("[sweep]\nrates = [1.0, 10.0]\nfriction = [false, true]\n")
     c = RunConfig.load(p)
     assert c.sweep.rates == [1.0, 10.0] and c.sweep.timestep(1, True) == 2e-5 and c.sweep.timestep(0, False) == 1e-4
+
+
+# ---------------------------------------------------------------- frozen sections
+def test_a_config_refuses_assignment():
+    c = RunConfig()
+    for target, name in ((c, "shear"), (c.shear, "rate"), (c.run, "timestep"), (c.run.implicit, "drift"),
+                         (c.system, "n_particles"), (c.model, "friction"), (c.prepare, "start"), (c.sweep, "rates")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(target, name, getattr(target, name))
+    changed = c.replace({"shear.rate": 1.0})  # a change is a new, validated config; the old one is as it was
+    assert (changed.shear.rate, c.shear.rate) == (1.0, 10.0)
+
+
+# ---------------------------------------------------------------- the rules across sections, one case each
+OSC = {"shear.mode": "oscillatory", "shear.strain_amplitude": 0.1, "shear.frequency": 1.0}
+STRESS = {"shear.mode": "stress", "shear.stress": 1.0}
+# rule name -> (overrides that break it and nothing before it, the words its message must hold)
+RULE_CASES = {
+    "box_holds_interaction_range": ({"system.n_particles": 20},
+                                    "system.n_particles = 20 is not allowed: the box (2.69 d at volume_fraction 0.54) "
+                                    "must be at least twice the interaction range plus skin (3.4 d)"),
+    "engine_capabilities": ({"run.engine": "lammps", **STRESS},
+                            "shear.mode = 'stress' is not allowed with run.engine = 'lammps'"),
+    "sweep_axes_need_their_mode": ({"sweep.stresses": [5.0]},
+                                   "sweep.stresses = [5.0] is not allowed with shear.mode = 'rate': it needs "
+                                   "shear.mode = 'stress'"),
+    "stress_friction_needs_stiffness": ({**STRESS, "model.friction": True},
+                                        "model.contact_stiffness = 0 is not allowed with friction under shear.mode = "
+                                        "'stress'"),
+    "oscillatory_length_given_once": ({**OSC, "shear.cycles": 2, "run.steps": 100},
+                                      "shear.cycles = 2 is not allowed together with run.steps = 100"),
+    "oscillatory_length_given": (OSC, "shear.cycles = 0 is not allowed with run.steps = 0 under shear.mode = "
+                                      "'oscillatory'"),
+    "oscillatory_fixed_step": ({**OSC, "shear.cycles": 1, "run.integrator": "implicit", "run.timestep": 1e-4},
+                               "run.implicit.adaptive = true is not allowed with shear.mode = 'oscillatory'"),
+    "equilibrium_needs_steps": ({"shear.rate": 0.0}, "run.steps = 0 is not allowed when shear.rate = 0"),
+    "implicit_friction_needs_drift": ({"run.integrator": "implicit", "model.friction": True, "shear.rate": 1.0,
+                                       "run.timestep": 1e-4},
+                                      "at shear.rate = 1 (< 10) needs run.implicit.drift = 'midpoint' with a step <= "
+                                      "0.001, or run.implicit.drift = 'rfd' with a step <= 0.00025 (now "
+                                      "run.implicit.drift = 'none', run.implicit.dt_max = 0.001)"),
+    "at_most_max_steps": ({"shear.rate": 1e-3, "shear.strain": 1e6, "run.timestep": 1e-9},
+                          "shear.strain = 1e+06 at shear.rate = 0.001 with run.timestep = 1e-09 is not allowed: "
+                          "1e+18 steps, more than the 1e+12 a run may have"),
+    "friction_at_rest_needs_stiffness": ({"model.friction": True, "shear.rate": 0.0, "run.steps": 10},
+                                         "model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0"),
+    "run_has_steps": ({"shear.strain": 0.0}, "shear.strain = 0 is not allowed with run.steps = 0: the run would "
+                                             "have no steps"),
+    "run_has_samples": ({"run.steps": 5, "run.sample_every": 10},
+                        "run.sample_every = 10 is not allowed: larger than the run (5 steps)"),
+    "strain_end_needs_strain": ({**STRESS, "shear.strain": 0.0},
+                                "shear.strain = 0 is not allowed with shear.mode = 'stress' and run.steps = 0"),
+    "ranks_need_mpi_engine": ({"run.ranks": 2}, "run.ranks = 2 is not allowed with run.engine = 'native'"),
+}
+
+
+def _unchecked(overrides: dict) -> RunConfig:
+    """The config of ``overrides`` built section by section, without the rules across sections."""
+    data = apply_overrides({}, overrides)
+    return RunConfig(**{f.name: section_table(f.default_factory, data.get(f.name, {}), f.name)
+                        for f in dataclasses.fields(RunConfig)})
+
+
+def test_every_rule_has_a_case():
+    assert sorted(RULE_CASES) == sorted(rule.name for rule in config_rules.RULES)
+    assert len({rule.name for rule in config_rules.RULES}) == len(config_rules.RULES)
+
+
+@pytest.mark.parametrize("rule", config_rules.RULES, ids=lambda rule: rule.name)
+def test_each_rule_refuses_with_its_message(rule):
+    overrides, words = RULE_CASES[rule.name]
+    raw = _unchecked(overrides)
+    message = rule.check(raw)
+    assert message is not None and words in message and "\n" not in message
+    assert rule.check(RunConfig()) is None  # the paper's defaults break no rule
+    with pytest.raises(ConfigError) as exc:  # and the config refuses at the rule's stage with exactly its message
+        RunConfig.from_dict(apply_overrides({}, overrides)).check_runnable()
+    assert str(exc.value) == message
+    if rule.stage == "run":
+        RunConfig.from_dict(apply_overrides({}, overrides))  # loads: only a shear run needs it
+
+
+# ---------------------------------------------------------------- derived physics
+def test_oscillatory_peclet_is_that_of_the_peak_rate():
+    # Pe = 6π η0 a³ γ̇ / kT with γ̇ the rate amplitude γ0 ω (docs/rheometer.md), whatever shear.rate holds
+    osc = RunConfig().replace({**OSC, "shear.strain_amplitude": 0.2, "shear.frequency": 5.0, "shear.cycles": 1,
+                               "shear.rate": 10.0})
+    assert osc.peclet == pytest.approx(0.75 * math.pi * 0.2 * 5.0)
+    assert osc.peclet == pytest.approx(RunConfig().replace({"shear.rate": 1.0}).peclet)
+    assert osc.replace({"shear.frequency": 10.0}).peclet == pytest.approx(2 * osc.peclet)
+    assert osc.replace({"shear.rate": 1.0}).peclet == osc.peclet  # the rate is not used when oscillating
+    assert osc.contact_stiffness == pytest.approx(1e4 * 0.2 * 5.0)  # the same characteristic rate
+    # rate and stress control: shear.rate (under stress control the rate the controller starts from)
+    assert RunConfig().replace({**STRESS, "shear.rate": 2.0}).peclet == pytest.approx(0.75 * math.pi * 2.0)
+
+
+# ---------------------------------------------------------------- one override syntax
+def test_one_override_syntax_for_load_replace_and_keywords(tmp_path):
+    over = {"shear.rate": 1.0, "run.implicit.drift": "rfd", "run.integrator": "implicit", "run.timestep": 1e-4}
+    p = tmp_path / "c.toml"
+    RunConfig().write(p)
+    loaded = RunConfig.load(p, over).to_dict()
+    assert RunConfig().replace(over).to_dict() == loaded
+    assert RunConfig().replace(**over).to_dict() == loaded
+    assert RunConfig().replace(shear__rate=1.0, run__implicit__drift="rfd", run__integrator="implicit",
+                               run__timestep=1e-4).to_dict() == loaded  # the same keys spelled as Python names
+    assert loaded["run"]["implicit"]["drift"] == "rfd" and loaded["shear"]["rate"] == 1.0
+
+
+@pytest.mark.parametrize("key,words", [
+    ("rate", "override 'rate' is not allowed: a key 'section.name'"),
+    ("shear.", "override 'shear.' is not allowed"),
+    ("shear.rate.x", "override 'shear.rate.x' is not allowed: shear.rate is a value, not a table"),
+    ("shear.speed", "unknown key(s) ['speed'] in [shear]"),
+    ("run.implicit.speed", "unknown key(s) ['speed'] in [run.implicit]"),
+])
+def test_a_bad_override_key_is_named(key, words):
+    with pytest.raises(ConfigError) as exc:
+        RunConfig().replace({key: 1.0})
+    assert words in str(exc.value)

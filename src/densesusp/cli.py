@@ -19,6 +19,7 @@ from pathlib import Path
 
 from . import __version__
 from .config import ConfigError, RunConfig
+from .config_toml import apply_overrides
 from .errors import DensesuspError, InputError, RunInterrupted, SimulationUnstable
 from .registry import capabilities, engine_names
 
@@ -79,11 +80,7 @@ def _load(args) -> RunConfig:
     if args.config is None and args.command == "run" and stored.is_file():  # a rerun: the directory's own config
         return RunConfig.load(stored, overrides)
     if args.config is None:  # the paper's defaults
-        nested: dict = {}
-        for dotted, value in overrides.items():
-            section, key = dotted.split(".", 1)
-            nested.setdefault(section, {})[key] = value
-        return RunConfig.from_dict(nested)
+        return RunConfig.from_dict(apply_overrides({}, overrides))
     return RunConfig.load(args.config, overrides)
 
 
@@ -235,7 +232,7 @@ def cmd_lammps_deck(args) -> int:
 
     cfg = _load(args)
     if args.engine is None and cfg.run.engine != "lammps":
-        cfg = cfg.replace(run__engine="lammps")
+        cfg = cfg.replace({"run.engine": "lammps"})
     deck = write_deck(cfg, args.out, args.from_state, log=_log)
     _log(f"deck: {deck} (cd {deck.parent} && mpiexec -n RANKS lmp -in {deck.name}; then densesusp import-lammps "
          f"{args.out})")

@@ -4,12 +4,12 @@ A run is described by one TOML file with the sections ``[system]``, ``[model]``,
 ``[run]``. Every key is optional; unknown sections or keys are an error that names them. A wrong value raises
 :class:`ConfigError` naming the parameter, its value and what is allowed.
 
-Derived quantities (all in reduced units d = m = kT_ref = 1, η0 in sqrt(m ε)/d²):
-
-    Pe = 6π η0 a³ γ̇ / kT = (3/4) π γ̇      (a = 1/2, η0 = kT = 1)
-    L  = (N π/6 / φ)^(1/3)                  (cubic box)
-    steps = round(strain / (rate Δt))       when ``steps = 0``
-    k_contact = 1e4 γ̇ sqrt(m kT)/d         (frictional contact stiffness, Mari et al.)
+This module is the schema: the sections as frozen dataclasses, each checking its own values, and
+:class:`RunConfig` tying them together. Apart from it: the rules that span sections (config_rules.py, one list, each
+with its message), the measured limits and warnings (config_limits.py), the derived physics: box, Pe, contact
+stiffness, run length (config_derived.py), and TOML parsing, writing and the one override syntax, dotted
+``"section.key"`` keys (config_toml.py). A new section is one dataclass with ``validate`` and one field of
+:class:`RunConfig`.
 """
 
 from __future__ import annotations
@@ -21,27 +21,17 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from . import registry, schema
-from .config_toml import section_table, toml_document
+from . import config_derived, config_rules, registry, schema
+from .config_limits import SORT_AUTO_MIN, sweep_timestep
+from .config_limits import warnings as _limit_warnings
+from .config_toml import apply_overrides, section_table, toml_document
 from .errors import ConfigError  # noqa: F401  (re-exported: raised by every check below)
-
-INTERACTION_RANGE = 1.5  # lubrication outer cutoff, centre–centre distance (d + h_out)
+from .model import INTERACTION_RANGE, RADIUS
 MAX_PARTICLES = 10**8  # ~ 1 kB of engine arrays per particle: beyond this no machine holds the run
-# Largest stable velocity-Verlet timestep, measured at φ = 0.54 (docs/performance.md, docs/friction.md):
-# frictionless 3e-5 at γ̇ = 10 and 3e-4 at γ̇ = 1 (the limit scales as 1/γ̇; 3e-4 is the largest measured),
-# with friction 2e-5 at every rate (4e-5 runs but forms far too few contacts)
-VERLET_DT_LIMIT_RATE_PRODUCT = 3e-4
-VERLET_DT_LIMIT_MAX = 3e-4
-VERLET_FRICTION_DT_LIMIT = 2e-5
-# bounds that keep a run's length finite and stated: at most MAX_STEPS steps (1e12 steps of 2048 particles are
-# ~ 60 core-years at the measured ~1 µs per particle-step), a warning with the estimated time above WARN_STEPS
 MIN_TIMESTEP = 1e-9
 MIN_VOLUME_FRACTION = 1e-3
 MAX_RATE = 1e4
 MAX_STRAIN = 1e6
-MAX_STEPS = 1e12
-WARN_STEPS = 1e8
-SECONDS_PER_PARTICLE_STEP = 1e-6  # one core, native engine (docs/performance.md: 0.7-4 µs)
 
 
 def _check(name: str, value: Any, ok: bool, allowed: str) -> None:
@@ -49,7 +39,7 @@ def _check(name: str, value: Any, ok: bool, allowed: str) -> None:
         raise ConfigError(f"{name} = {value!r} is not allowed: {allowed}")
 
 
-@dataclass
+@dataclass(frozen=True)
 class SystemConfig:
     n_particles: int = 2048
     volume_fraction: float = 0.54
@@ -69,7 +59,7 @@ class SystemConfig:
                "an integer in [0, 2^63)")
 
 
-@dataclass
+@dataclass(frozen=True)
 class ModelConfig:
     solvent_viscosity: float = 1.0
     kT: float = 1.0
@@ -95,7 +85,7 @@ class ModelConfig:
         _check("model.lubrication_inner_gap", self.lubrication_inner_gap,
                0 < self.lubrication_inner_gap < self.lubrication_outer_gap, "0 < h_in < lubrication_outer_gap")
         _check("model.lubrication_outer_gap", self.lubrication_outer_gap,
-               0 < self.lubrication_outer_gap <= 0.5,
+               0 < self.lubrication_outer_gap <= RADIUS,
                "0 < h_out <= 0.5 d (the log terms change sign beyond one radius)")
         _check("model.friction_coefficient", self.friction_coefficient, self.friction_coefficient >= 0, ">= 0")
         _check("model.contact_stiffness", self.contact_stiffness, self.contact_stiffness >= 0,
@@ -105,7 +95,7 @@ class ModelConfig:
 SHEAR_MODES = ("rate", "stress", "oscillatory")
 
 
-@dataclass
+@dataclass(frozen=True)
 class ShearConfig:
     """The rheometer (src/densesusp/shear.py, docs/rheometer.md): ``mode = "rate"`` shears at ``rate``;
     ``"stress"`` holds σ_xz at ``stress`` (kT/d³), starting from ``rate``; ``"oscillatory"`` imposes
@@ -150,7 +140,7 @@ class ShearConfig:
 PREPARE_STARTS = ("random", "fcc")
 
 
-@dataclass
+@dataclass(frozen=True)
 class PrepareConfig:
     """Start → melt → quench protocol (shared/MODEL.md, Protocol; protocol.py). No lubrication: structure only."""
 
@@ -177,7 +167,7 @@ class PrepareConfig:
 DRIFTS = ("none", "rfd", "midpoint")
 
 
-@dataclass
+@dataclass(frozen=True)
 class ImplicitSettings:
     """``[run.implicit]``: the implicit pair-drag step (engines/native/implicit.py, docs/implicit.md)."""
 
@@ -223,10 +213,7 @@ _RETIRED_RUN_KEYS = {
 }
 
 
-SORT_AUTO_MIN = 10_000  # particles: spatial_sort = "auto" sorts from here (measured: docs/performance.md)
-
-
-@dataclass
+@dataclass(frozen=True)
 class RunSettings:
     engine: str = "native"
     integrator: str = "verlet"
@@ -287,14 +274,7 @@ class RunSettings:
 
 
 PAPER_RATES = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0]
-IMPLICIT_FRICTION_MIN_RATE = 10.0  # the plain implicit step with friction is validated at γ̇ = 10, wrong at 0.1 and 1
-# below it, implicit + friction needs the drift term and a step this small (contacts and η as Verlet's at γ̇ = 0.1, 1):
-# by the random finite difference (implicit_drift) or, with a larger step, by the midpoint (implicit_midpoint)
-IMPLICIT_FRICTION_DRIFT_DT_MAX = 2.5e-4
-IMPLICIT_FRICTION_MIDPOINT_DT_MAX = 1e-3
-
-
-@dataclass
+@dataclass(frozen=True)
 class SweepConfig:
     """A grid of shear runs from one prepared state per volume fraction (``densesusp sweep``).
 
@@ -367,12 +347,10 @@ class SweepConfig:
     def timestep(self, index: int, friction: bool) -> float:
         if self.timesteps:
             return self.timesteps[index]
-        rate = self.rates[index]
-        dt = min(1e-4, 2e-4 / rate)
-        return min(dt, 2e-5) if friction else dt
+        return sweep_timestep(self.rates[index], friction)
 
 
-@dataclass
+@dataclass(frozen=True)
 class RunConfig:
     system: SystemConfig = field(default_factory=SystemConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -381,149 +359,32 @@ class RunConfig:
     run: RunSettings = field(default_factory=RunSettings)
     sweep: SweepConfig = field(default_factory=SweepConfig)
 
-    # ------------------------------------------------------------------ derived
-    @property
-    def box_length(self) -> float:
-        return (self.system.n_particles * math.pi / 6.0 / self.system.volume_fraction) ** (1.0 / 3.0)
+    # ------------------------------------------------------------------ derived (config_derived.py)
+    box_length = property(config_derived.box_length)
+    peclet = property(config_derived.peclet)
+    contact_stiffness = property(config_derived.contact_stiffness)
+    ends_by_strain = property(config_derived.ends_by_strain)
+    n_steps = property(config_derived.n_steps)
+    step_estimate = property(config_derived.step_estimate)
 
-    @property
-    def n_steps(self) -> int:
-        """Steps of the shear run: ``run.steps`` if set, else ``shear.cycles`` periods 2π/ω (oscillatory) or
-        strain / (rate Δt) (see :attr:`ends_by_strain`)."""
-        if self.run.steps:
-            return self.run.steps
-        if self.shear.mode == "oscillatory":
-            return int(round(self.shear.cycles * 2.0 * math.pi / (self.shear.frequency * self.run.timestep)))
-        return int(round(self.shear.strain / (self.shear.rate * self.run.timestep)))
-
-    @property
-    def step_estimate(self) -> float | None:
-        """The run's number of steps as a float (the fewest, at run.implicit.dt_max, for an adaptive run that ends
-        at its strain); None under stress control (the rate, and so the count, is not known in advance)."""
-        sh, r = self.shear, self.run
-        if r.steps:
-            return float(r.steps)
-        if sh.mode == "oscillatory":
-            return sh.cycles * 2.0 * math.pi / (sh.frequency * r.timestep) if sh.frequency > 0 else None
-        if sh.mode != "rate" or sh.rate == 0:
-            return None
-        return sh.strain / (sh.rate * (r.implicit.dt_max if self.ends_by_strain else r.timestep))
-
-    @property
-    def peclet(self) -> float:
-        """Pe = 6π η0 a³ γ̇ / kT (a = d/2): (3/4)π γ̇ in the paper's units."""
-        kT = self.model.kT if self.model.kT > 0 else 1.0
-        return 6.0 * math.pi * self.model.solvent_viscosity * 0.125 * self.shear.rate / kT
-
-    @property
-    def ends_by_strain(self) -> bool:
-        """True when the run's length is ``shear.strain`` itself: an adaptive implicit step, or stress control, with
-        ``run.steps = 0`` (the step count is not known in advance, so the run ends at the first step that reaches
-        the strain)."""
-        if self.run.steps or self.shear.mode == "oscillatory":
-            return False
-        return self.shear.mode == "stress" or (registry.adapts_timestep(self.run) and self.shear.rate > 0)
-
-    @property
-    def contact_stiffness(self) -> float:
-        if self.model.contact_stiffness > 0:
-            return self.model.contact_stiffness
-        return 1e4 * self.shear.rate_scale * math.sqrt(self.model.kT if self.model.kT > 0 else 1.0)
-
+    # ------------------------------------------------------------------ checks
     def validate(self) -> "RunConfig":
-        for section in (self.system, self.model, self.shear, self.prepare, self.run, self.sweep):
-            section.validate()
-        box = self.box_length
-        minimum = 2.0 * (INTERACTION_RANGE + self.run.skin)
-        _check("system.n_particles", self.system.n_particles, box >= minimum,
-               f"the box ({box:.3g} d at volume_fraction {self.system.volume_fraction}) must be at least twice the "
-               f"interaction range plus skin ({minimum:.3g} d): use more particles")
-        from .shear import check_modes
-
-        registry.check_config(self)  # what the engine can run: the integrator, the shear mode, friction
-        check_modes(self)  # the rheometer's rules across sections (run length, friction, sweep axes)
-        if self.shear.mode == "rate" and self.shear.rate == 0 and self.run.steps == 0:
-            raise ConfigError("run.steps = 0 is not allowed when shear.rate = 0: an equilibrium run needs run.steps")
-        r = self.run
-        imp = r.implicit
-        varying = self.shear.mode != "rate"  # the controlled or oscillating rate goes below any threshold
-        if self.model.friction and r.integrator == "implicit" and (varying or
-                                                                   self.shear.rate < IMPLICIT_FRICTION_MIN_RATE):
-            largest = imp.dt_max if imp.adaptive else r.timestep
-            ok = ((imp.drift == "midpoint" and largest <= IMPLICIT_FRICTION_MIDPOINT_DT_MAX)
-                  or (imp.drift == "rfd" and largest <= IMPLICIT_FRICTION_DRIFT_DT_MAX))
-            if not ok:
-                raise ConfigError(
-                    "run.integrator = 'implicit' with model.friction = true "
-                    + (f"under shear.mode = {self.shear.mode!r} (the rate varies)" if varying else
-                       f"at shear.rate = {self.shear.rate:g} (< {IMPLICIT_FRICTION_MIN_RATE:g})")
-                    + " needs run.implicit.drift = 'midpoint' with a step <= "
-                    f"{IMPLICIT_FRICTION_MIDPOINT_DT_MAX:g}, or run.implicit.drift = 'rfd' with a step <= "
-                    f"{IMPLICIT_FRICTION_DRIFT_DT_MAX:g} (now run.implicit.drift = {imp.drift!r}, "
-                    f"{'run.implicit.dt_max' if imp.adaptive else 'run.timestep'} = {largest:g}): otherwise Brownian "
-                    "pairs accumulate at contact (1.2-4x Verlet's contacts, docs/implicit.md); or use "
-                    "run.integrator = 'verlet' with run.timestep <= 2e-5")
-        steps = self.step_estimate
-        if steps is not None and steps > MAX_STEPS:
-            dt_key = "run.implicit.dt_max" if self.ends_by_strain else "run.timestep"
-            dt = imp.dt_max if self.ends_by_strain else r.timestep
-            what = (f"shear.cycles = {self.shear.cycles} at shear.frequency = {self.shear.frequency:g}"
-                    if self.shear.mode == "oscillatory" else
-                    f"shear.strain = {self.shear.strain:g} at shear.rate = {self.shear.rate:g}")
-            raise ConfigError(f"{what} with {dt_key} = {dt:g} is not allowed: {steps:.3g} steps, more than the "
-                              f"{MAX_STEPS:.0e} a run may have; raise the rate or the timestep, or shorten the run")
-        if self.model.friction and self.shear.rate_scale == 0 and self.model.contact_stiffness == 0:
-            raise ConfigError("model.contact_stiffness = 0 is not allowed with friction at shear.rate = 0: "
-                              "the paper's k = 1e4 * rate vanishes; give the stiffness explicitly")
+        """Each section's own values, then the rules across sections (config_rules.RULES, stage "load")."""
+        for f in fields(self):
+            getattr(self, f.name).validate()
+        config_rules.check(self, "load")
         return self
 
     def check_runnable(self) -> "RunConfig":
-        """What :meth:`validate` allows but a shear run cannot do: no steps, no samples, MPI ranks without MPI."""
-        r = self.run
-        if not self.ends_by_strain:
-            if self.n_steps < 1:
-                raise ConfigError(f"shear.strain = {self.shear.strain:g} is not allowed with run.steps = 0: the run "
-                                  f"would have no steps (strain / (rate * timestep) = {self.n_steps}); give "
-                                  "shear.strain > 0 or run.steps >= 1")
-            if r.sample_every > self.n_steps:
-                raise ConfigError(f"run.sample_every = {r.sample_every} is not allowed: larger than the run "
-                                  f"({self.n_steps} steps), thermo.csv would stay empty; give run.sample_every <= "
-                                  f"{self.n_steps} or a longer run")
-        elif self.shear.strain <= 0:
-            raise ConfigError(f"shear.strain = {self.shear.strain:g} is not allowed with "
-                              + ("shear.mode = 'stress'" if self.shear.mode == "stress" else
-                                 "the adaptive implicit step") + " and run.steps = 0: the run ends at shear.strain, "
-                              "give shear.strain > 0")
-        if r.ranks != 1 and not registry.capabilities(r.engine).ranks:
-            raise ConfigError(f"run.ranks = {r.ranks} is not allowed with run.engine = {r.engine!r}: the engine "
-                              "is one process (set run.threads for its cores), ranks are MPI ranks of the LAMMPS "
-                              "engine")
+        """What :meth:`validate` allows but a shear run cannot do (config_rules.RULES, stage "run"): no steps, no
+        samples, MPI ranks without MPI."""
+        config_rules.check(self, "run")
         return self
 
     def warnings(self) -> list[str]:
-        """Values that run but are outside what was measured to be right: one line each (the CLI prints them)."""
-        out = []
-        r, m = self.run, self.model
-        steps = self.step_estimate
-        if steps is not None and steps > WARN_STEPS:
-            hours = steps * self.system.n_particles * SECONDS_PER_PARTICLE_STEP / 3600.0
-            out.append(f"warning: the run has {'at least ' if self.ends_by_strain else ''}{steps:.3g} steps "
-                       f"(more than {WARN_STEPS:.0e}): about {hours:.3g} core-hours at N = "
-                       f"{self.system.n_particles} (~1 µs per particle-step, docs/performance.md); check "
-                       "shear.strain, shear.rate and run.timestep")
-        if r.integrator == "verlet" and (m.lubrication or m.friction):
-            if m.friction:
-                limit, why = VERLET_FRICTION_DT_LIMIT, "with friction (model.friction = true) at every rate"
-            else:
-                rate = self.shear.rate_scale
-                limit = min(VERLET_DT_LIMIT_MAX, VERLET_DT_LIMIT_RATE_PRODUCT / rate) if rate > 0 else \
-                    VERLET_DT_LIMIT_MAX
-                why = f"at shear.rate = {rate:g} (3e-5 at rate 10, 3e-4 at rate 1)"
-            if r.timestep > limit * (1 + 1e-9):
-                out.append(f"warning: run.timestep = {r.timestep:g} is above the measured velocity-Verlet stability "
-                           f"limit {limit:.2g} {why} (docs/performance.md): the run may blow up or give wrong "
-                           f"contacts and stresses; use run.timestep <= {limit:.2g}")
-        return out
+        """Values that run but are outside what was measured to be right: one line each (config_limits.py; the CLI
+        prints them)."""
+        return _limit_warnings(self)
 
     # ------------------------------------------------------------------ I/O
     def to_dict(self) -> dict:
@@ -565,12 +426,7 @@ class RunConfig:
             raise ConfigError(f"config file {str(path)!r} cannot be read: {exc.strerror or exc}") from exc
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
-        for dotted, value in (overrides or {}).items():
-            *tables, key = dotted.split(".")
-            target = data
-            for name in tables:
-                target = target.setdefault(name, {})
-            target[key] = value
+        apply_overrides(data, overrides or {})
         return cls.from_dict(data)
 
     @classmethod
@@ -578,13 +434,9 @@ class RunConfig:
         """The validated config of a TOML file, with optional ``{"section.key": value}`` overrides."""
         return cls.load(path, overrides)
 
-    def replace(self, **dotted) -> "RunConfig":
-        """A validated copy with ``section__key=value`` overrides (e.g. ``shear__rate=1.0``)."""
-        data = self.to_dict()
-        for name, value in dotted.items():
-            *tables, key = name.split("__")
-            target = data
-            for t in tables:
-                target = target.setdefault(t, {})
-            target[key] = value
-        return RunConfig.from_dict(data)
+    def replace(self, overrides: dict | None = None, /, **dotted) -> "RunConfig":
+        """A validated copy with ``{"section.key": value}`` overrides, the syntax of :meth:`load` and ``--set``:
+        ``cfg.replace({"shear.rate": 1.0, "run.implicit.drift": "rfd"})`` or ``cfg.replace(**{"shear.rate": 1.0})``.
+        A keyword ``shear__rate=1.0`` is the same key spelled as a Python name (``__`` for each dot)."""
+        merged = {**(overrides or {}), **{k if "." in k else k.replace("__", "."): v for k, v in dotted.items()}}
+        return RunConfig.from_dict(apply_overrides(self.to_dict(), merged))

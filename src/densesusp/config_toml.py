@@ -3,6 +3,10 @@ value checked against the field's annotation, unknown keys refused in one line) 
 
 A nested dataclass field is a sub-table (``[run.implicit]``); a dict-valued field (``sweep.axes``) is an inline
 table whose dotted keys are quoted.
+
+Overrides (``RunConfig.load``, ``RunConfig.replace``, the CLI's ``--set``) have one syntax: ``{"section.key": value}``,
+a deeper dot for a sub-table (``"run.implicit.drift"``); :func:`apply_overrides` sets them into the parsed tables
+before the sections are typed and checked, so an override is checked exactly as the same key in the file.
 """
 
 from __future__ import annotations
@@ -32,6 +36,23 @@ def section_table(section_cls, values: Any, name: str):
         kind = sf.type if isinstance(sf.type, str) else getattr(sf.type, "__name__", str(sf.type))
         typed[key] = coerce(f"{name}.{key}", value, kind)
     return section_cls(**typed)
+
+
+def apply_overrides(data: dict, overrides: dict) -> dict:
+    """``data`` (the parsed TOML tables) with each ``{"section.key": value}`` of ``overrides`` set in it; returned."""
+    for dotted, value in overrides.items():
+        *tables, key = str(dotted).split(".")
+        if not tables or not all(tables) or not key:
+            raise ConfigError(f"override {dotted!r} is not allowed: a key 'section.name', e.g. 'shear.rate' "
+                              "(a deeper dot for a sub-table: 'run.implicit.drift')")
+        target = data
+        for depth, name in enumerate(tables):
+            target = target.setdefault(name, {})
+            if not isinstance(target, dict):
+                raise ConfigError(f"override {dotted!r} is not allowed: {'.'.join(tables[:depth + 1])} is a value, "
+                                  "not a table")
+        target[key] = value
+    return data
 
 
 def coerce(name: str, value: Any, kind: str) -> Any:

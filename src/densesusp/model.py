@@ -24,13 +24,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:  # numpy is imported where used: the config (and so `densesusp --help`) reads this module
+    import numpy as np
 
 RADIUS = 0.5
 DIAMETER = 2.0 * RADIUS
 MASS = 1.0
 INERTIA = 0.4 * MASS * RADIUS**2  # (2/5) m a² = 0.1
+INTERACTION_RANGE = DIAMETER + RADIUS  # lubrication outer cutoff at the largest h_out = a: d + h_out = 1.5
 
 
 @dataclass(frozen=True)
@@ -93,6 +96,8 @@ def drag_coefficients(eta0: float) -> tuple[float, float]:
 
 def stresslet(eta0: float, rate: float) -> np.ndarray:
     """Per-particle stresslet S = (20/3) π η0 a³ E∞ as a 3×3 tensor."""
+    import numpy as np
+
     s = np.zeros((3, 3))
     s[0, 2] = s[2, 0] = (20.0 / 3.0) * math.pi * eta0 * RADIUS**3 * 0.5 * rate
     return s

@@ -86,7 +86,7 @@ def _stage(state: State, config: RunConfig, kT: float, duration: float, label: s
         return
     # the preparation is the frictionless Yukawa model under velocity Verlet whatever the run will use: the
     # implicit step is not made for the kT = 300 melt, and friction would replace the Yukawa barrier
-    config = config.replace(run__integrator="verlet", model__friction=False)
+    config = config.replace({"run.integrator": "verlet", "model.friction": False})
     engine = NativeEngine(config, settings=ForceSettings(lubrication=False, brownian=True, repulsion=True),
                           kT=kT, rate=0.0, timestep=dt)
     bar = Progress(steps, 0, progress, label)

@@ -32,15 +32,13 @@ The protocol knows nothing of particles: it sees the clock and, under stress con
 
 Each protocol carries its dynamical state in :meth:`state_dict` (floats), which checkpoints store, so that a
 resumed run continues bit for bit. :func:`make_protocol` builds the protocol of a ``[shear]`` section;
-:func:`check_modes` holds the config rules of the modes that span sections.
+the config rules of the modes that span sections are entries of ``densesusp.config_rules.RULES``.
 """
 
 from __future__ import annotations
 
 import math
 
-from .errors import ConfigError
-from .registry import adapts_timestep, integrator_capabilities
 
 JAM_RATE = 1e-5  # 1/τ, Pe ≈ 2.4e-5: a thousand times below the paper's slowest rate (0.01)
 ERROR_CLIP = 4.0  # largest relative stress error one update acts on
@@ -178,35 +176,6 @@ class StressControl(RateControl):
         if data.get("jammed", 0.0) and not self.jammed:
             self.jammed = (f"shear jammed: under shear.stress = {self.stress:g} the controlled rate is below "
                            f"{JAM_RATE:g}")
-
-
-def check_modes(config) -> None:
-    """The rules of ``[shear] mode`` that span sections of a :class:`densesusp.config.RunConfig` (one-line
-    :class:`ConfigError` each): stress control with friction needs a fixed contact stiffness; an oscillatory run's
-    length is ``shear.cycles`` or ``run.steps`` and its step is fixed; the sweep's ``stresses`` / ``frequencies``
-    need their mode. Whether the engine runs the mode is its capability (:func:`densesusp.registry.check_config`)."""
-    sh, r, sw = config.shear, config.run, config.sweep
-    for name, mode in (("stresses", "stress"), ("frequencies", "oscillatory")):
-        if getattr(sw, name) and sh.mode != mode:
-            raise ConfigError(f"sweep.{name} = {getattr(sw, name)} is not allowed with shear.mode = {sh.mode!r}: it "
-                              f"needs shear.mode = {mode!r}")
-    if sh.mode == "rate":
-        return
-    if sh.mode == "stress" and config.model.friction and config.model.contact_stiffness == 0:
-        raise ConfigError("model.contact_stiffness = 0 is not allowed with friction under shear.mode = 'stress': "
-                          "the paper's k = 1e4 * rate has no fixed rate to use; give the stiffness explicitly")
-    if sh.mode != "oscillatory":
-        return
-    if sh.cycles and r.steps:
-        raise ConfigError(f"shear.cycles = {sh.cycles} is not allowed together with run.steps = {r.steps}: "
-                          "give the oscillatory run's length one way")
-    if not sh.cycles and not r.steps:
-        raise ConfigError("shear.cycles = 0 is not allowed with run.steps = 0 under shear.mode = 'oscillatory': "
-                          "give the number of cycles (or run.steps)")
-    if adapts_timestep(r):
-        key = f"run.{integrator_capabilities(r).options}.adaptive"
-        raise ConfigError(f"{key} = true is not allowed with shear.mode = 'oscillatory': whole cycles need a fixed "
-                          f"step ({key} = false)")
 
 
 def make_protocol(shear, rate: float | None = None) -> RateControl:

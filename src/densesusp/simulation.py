@@ -320,12 +320,12 @@ def adopt_start(config: RunConfig, state: State, label: str, log, strict: bool =
                          "give a larger state")
     changes = {}
     if n != sys_.n_particles:
-        changes["system__n_particles"] = n
+        changes["system.n_particles"] = n
     if not math.isclose(phi, sys_.volume_fraction, rel_tol=1e-6):  # a GSD box is float32
-        changes["system__volume_fraction"] = phi
+        changes["system.volume_fraction"] = phi
     if changes:
         try:
-            adopted = config.replace(**changes)
+            adopted = config.replace(changes)
         except ConfigError as exc:
             if strict:
                 raise InputError(f"{label}: the state ({n} particles at volume fraction {phi:.6g}) cannot be run: "
@@ -333,7 +333,7 @@ def adopt_start(config: RunConfig, state: State, label: str, log, strict: bool =
             log(f"note: {label} ({n} particles at volume fraction {phi:.6g}) is outside what a config holds "
                 f"({exc}); config.toml keeps the config's system section")
             return config
-        said = " and ".join(f"{k.replace('__', '.')} = {v:.6g} (config: {getattr(sys_, k.split('__')[1]):.6g})"
+        said = " and ".join(f"{k} = {v:.6g} (config: {getattr(sys_, k.split('.')[1]):.6g})"
                             for k, v in changes.items())
         log(f"note: {label}: using the state's {said}; config.toml records them")
         config = adopted

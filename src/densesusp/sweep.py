@@ -103,13 +103,12 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
                 name = f"{base}_{'friction' if friction else 'frictionless'}{_axis_tag(point_axes)}{seed_tag(seed)}"
                 if name in points:
                     continue
-                over = {"system__volume_fraction": phi, "shear__rate": rate, "system__seed": seed,
-                        "shear__strain": sw.friction_strain_at(k) if friction else strain,
-                        "model__friction": friction, "run__timestep": sw.timestep(k, friction),
-                        "run__steps": 0, "run__threads": run_threads}
-                over.update({key.replace(".", "__", 1): value for key, value in point_axes.items()})
+                over = {"system.volume_fraction": phi, "shear.rate": rate, "system.seed": seed,
+                        "shear.strain": sw.friction_strain_at(k) if friction else strain,
+                        "model.friction": friction, "run.timestep": sw.timestep(k, friction),
+                        "run.steps": 0, "run.threads": run_threads, **point_axes}
                 try:
-                    cfg = config.replace(**over)
+                    cfg = config.replace(over)
                 except ConfigError as exc:
                     raise ConfigError(f"sweep point {name}: {exc}") from None
                 parent = f"{base}_frictionless{_axis_tag(general)}{seed_tag(seed)}" if friction else None
