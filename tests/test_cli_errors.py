@@ -179,6 +179,8 @@ RUN = [
     ("run {unknown_key} --out {d}/o", "unknown key"),
     ("run {cfg} --out {d}/o --set shear", "SECTION.KEY=VALUE"),
     ("run {cfg} --out {d}/o --set shear.speed=1", "unknown key"),
+    ("run {cfg} --out {d}/o --set run.implicit.speed=1", "unknown key(s) ['speed'] in [run.implicit]"),
+    ("run {cfg} --out {d}/o --set shear.rate.x=1", "override 'shear.rate.x' is not allowed: shear.rate is a value"),
     ("run {cfg} --out {d}/o --set system.n_particles=1e20", "system.n_particles"),
     ("run {cfg} --out {d}/o --set system.n_particles=100000000000000000000", "system.n_particles"),
     ("run {cfg} --out {d}/o --set system.n_particles=1", "system.n_particles"),
@@ -504,3 +506,20 @@ def test_bad_starts_are_not_blamed_on_the_timestep(start, cause, files, capsys):
     5e-06"): now the start itself is named, before any step."""
     rc, err = _main(f"run {files['cfg']} --out {files['d']}/o --from {files[start]}".split(), capsys)
     assert rc == 2 and "timestep" not in err and "unstable" not in err and cause in err, err
+
+
+def test_set_is_the_apis_override_syntax(files, tmp_path, capsys):
+    """``--set section.key=value`` (a deeper dot for a sub-table) gives the config ``RunConfig.replace`` gives with
+    the same dotted keys: written by ``lammps-deck``, which stops before any engine runs."""
+    sets = {"shear.rate": 2.0, "run.implicit.cg_tolerance": 0.001, "model.friction_coefficient": 0.5,
+            "run.sample_every": 5}
+    argv = ["lammps-deck", files["cfg"], "--out", str(tmp_path / "deck"), "--from", files["state"], "--quiet"]
+    for key, value in sets.items():
+        argv += ["--set", f"{key}={value}"]
+    rc, err = _main(argv, capsys)
+    assert rc == 0, err
+    written = RunConfig.load(tmp_path / "deck" / "config.toml").to_dict()
+    expected = RunConfig.load(files["cfg"]).replace({**sets, "run.engine": "lammps"}).to_dict()
+    for section in ("shear", "model", "run"):
+        assert written[section] == expected[section], section
+    assert written["run"]["implicit"]["cg_tolerance"] == 0.001 and written["shear"]["rate"] == 2.0
