@@ -72,8 +72,8 @@ def test_layering_test_says_no_for_a_random_frame_and_yes_for_layers():
 
 
 def test_library_messages_go_to_logging(caplog, tmp_path):
-    cfg = ds.RunConfig().replace(system__n_particles=256, prepare__melt_time=0.02, prepare__quench_time=0.02,
-                                 prepare__max_ordered_fraction=1.0)
+    cfg = ds.RunConfig().replace({"system.n_particles": 256, "prepare.melt_time": 0.02, "prepare.quench_time": 0.02,
+                                  "prepare.max_ordered_fraction": 1.0})
     with caplog.at_level(logging.INFO, logger="densesusp"):
         ds.prepare(cfg, tmp_path)
     assert any("prepare:" in r.getMessage() for r in caplog.records)

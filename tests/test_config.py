@@ -15,8 +15,8 @@ def test_defaults_are_the_papers():
     assert c.model.lubrication_inner_gap == 1e-4
     assert c.peclet == pytest.approx(0.75 * 3.141592653589793 * 10.0)
     # Pe = 6π η0 a³ γ̇ / kT: ten times the solvent viscosity is ten times the Péclet number
-    assert c.replace(model__solvent_viscosity=10.0).peclet == pytest.approx(10 * c.peclet)
-    assert c.replace(model__kT=2.0).peclet == pytest.approx(0.5 * c.peclet)
+    assert c.replace({"model.solvent_viscosity": 10.0}).peclet == pytest.approx(10 * c.peclet)
+    assert c.replace({"model.kT": 2.0}).peclet == pytest.approx(0.5 * c.peclet)
     assert c.contact_stiffness == pytest.approx(1e5)
     assert c.n_steps == round(2.0 / (10.0 * 2e-5))
 
@@ -50,12 +50,12 @@ def test_unknown_keys_and_sections_are_named(tmp_path):
 
 def test_equilibrium_run_needs_steps():
     with pytest.raises(ConfigError, match="run.steps"):
-        RunConfig().replace(shear__rate=0.0)
-    assert RunConfig().replace(shear__rate=0.0, run__steps=100).n_steps == 100
+        RunConfig().replace({"shear.rate": 0.0})
+    assert RunConfig().replace({"shear.rate": 0.0, "run.steps": 100}).n_steps == 100
 
 
 def test_resolved_config_round_trips(tmp_path):
-    c = RunConfig().replace(shear__rate=1.0, run__timestep=1e-4, model__friction=True)
+    c = RunConfig().replace({"shear.rate": 1.0, "run.timestep": 1e-4, "model.friction": True})
     c.write(tmp_path / "config.toml")
     assert RunConfig.load(tmp_path / "config.toml").to_dict() == c.to_dict()
 

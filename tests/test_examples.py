@@ -41,8 +41,8 @@ def test_preparation_ignores_the_run_integrator_and_friction(monkeypatch):
         real_init(self, config, *args, **kwargs)
 
     monkeypatch.setattr(NativeEngine, "__init__", spy)
-    cfg = RunConfig().replace(system__n_particles=256, run__integrator="implicit", model__friction=True,
-                              shear__rate=10.0, prepare__melt_time=0.02, prepare__quench_time=0.02,
-                              prepare__max_ordered_fraction=1.0)  # too short to melt: only the engines matter
+    cfg = RunConfig().replace({"system.n_particles": 256, "run.integrator": "implicit", "model.friction": True,
+                               "shear.rate": 10.0, "prepare.melt_time": 0.02, "prepare.quench_time": 0.02,
+                               "prepare.max_ordered_fraction": 1.0})  # too short to melt: only the engines matter
     protocol.prepare(cfg, None, log=lambda m: None, progress=False)
     assert seen and all(s == ("verlet", False) for s in seen), seen

@@ -45,8 +45,8 @@ def dense_state(n=N, phi=PHI, seed=5, rate=1.0, affine=0.03, jitter=0.006) -> St
 
 def config(mu=1.0, rate=1.0, dt=2e-5) -> RunConfig:
     # the box comes from the state: the configured φ only has to be valid
-    return RunConfig().replace(system__n_particles=N, system__volume_fraction=0.5, shear__rate=rate,
-                               run__timestep=dt, model__friction=True, model__friction_coefficient=mu)
+    return RunConfig().replace({"system.n_particles": N, "system.volume_fraction": 0.5, "shear.rate": rate,
+                                "run.timestep": dt, "model.friction": True, "model.friction_coefficient": mu})
 
 
 def test_dense_state_has_small_overlaps():
@@ -219,8 +219,8 @@ def test_frictional_run_directory_through_simulation(tmp_path):
     from densesusp.io.thermo import read_thermo
     from densesusp.simulation import run
 
-    cfg = config(mu=0.05).replace(run__engine="lammps", run__steps=40, run__sample_every=20,
-                                  run__trajectory_every=20, run__checkpoint_every=40, run__progress=False)
+    cfg = config(mu=0.05).replace({"run.engine": "lammps", "run.steps": 40, "run.sample_every": 20,
+                                   "run.trajectory_every": 20, "run.checkpoint_every": 40, "run.progress": False})
     st = dense_state()
     final = run(cfg, tmp_path, from_state=st, prepare_log=lambda *a: None)
     assert final.step == 40
@@ -241,7 +241,7 @@ def test_frictional_run_directory_through_simulation(tmp_path):
 def test_history_survives_lammps_reneighboring(tmp_path):
     """A skin of 2e-4 d makes LAMMPS rebuild its lists (and move the history, fix NEIGH_HISTORY) every few steps:
     the 60-step trajectory still agrees with the native engine to round-off."""
-    cfg = config(mu=0.05).replace(run__skin=2e-4)
+    cfg = config(mu=0.05).replace({"run.skin": 2e-4})
     st0 = dense_state()
     ref, eng = lagged_native_run(cfg, st0, ALL, 60)
     st = st0.copy()

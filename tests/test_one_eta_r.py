@@ -22,7 +22,7 @@ START = 2.0  # a continuation (a frictional point starts from its parent's strai
 def _run(tmp_path):
     run = tmp_path / "run"
     run.mkdir()
-    RunConfig().replace(system__n_particles=8 * 8 * 6, shear__rate=10.0, shear__strain=6.0).write(
+    RunConfig().replace({"system.n_particles": 8 * 8 * 6, "shear.rate": 10.0, "shear.strain": 6.0}).write(
         run / "config.toml")
     (run / "run.json").write_text(json.dumps({"start_step": 0, "start_strain": START, "end_step": 3000}))
     pos, lengths = triangular_layers(8, 8, 6)

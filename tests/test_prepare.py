@@ -36,7 +36,7 @@ def test_random_start_is_set_by_the_seed_alone():
 
 def test_random_start_is_not_a_crystal():
     """The start itself is amorphous (fcc: solid-like fraction 1, q6 0.575)."""
-    st = start_state(RunConfig().replace(system__n_particles=2048))
+    st = start_state(RunConfig().replace({"system.n_particles": 2048}))
     check = amorphous_check(st)
     assert check["solid_fraction"] < 0.01 and check["mean_q6"] < 0.40
 
@@ -57,7 +57,7 @@ def test_fcc_lattice_has_no_overlap_where_it_can(phi):
         gap = smallest_distance(st.positions, st.box.lengths)
         assert gap == pytest.approx(fcc_site_distance(n, st.box.lx), rel=1e-9)
         if gap < 1.0:
-            cfg = RunConfig().replace(system__n_particles=n, system__volume_fraction=phi, prepare__start="fcc")
+            cfg = RunConfig().replace({"system.n_particles": n, "system.volume_fraction": phi, "prepare.start": "fcc"})
             with pytest.raises(PreparationFailed, match="prepare.start"):
                 start_state(cfg)
         else:
@@ -75,7 +75,8 @@ def test_check_finds_the_fcc_crystal():
     """The check can fail: fcc is solid-like (fraction 1, q6 0.575) and, with prepare.start = "fcc", the start."""
     check = amorphous_check(fcc_lattice_state(500, 0.45, 1))
     assert check["solid_fraction"] == 1.0 and check["mean_q6"] == pytest.approx(0.575, abs=0.002)
-    st = start_state(RunConfig().replace(system__n_particles=500, system__volume_fraction=0.45, prepare__start="fcc"))
+    st = start_state(RunConfig().replace({"system.n_particles": 500, "system.volume_fraction": 0.45,
+                                          "prepare.start": "fcc"}))
     assert np.array_equal(st.positions, fcc_lattice_state(500, 0.45, 1).positions)
 
 
@@ -97,7 +98,7 @@ def test_a_crystallised_attempt_is_followed_by_another_random_start(monkeypatch)
         return out
 
     monkeypatch.setattr(protocol, "amorphous_check", failing_first)
-    cfg = RunConfig().replace(system__n_particles=150, prepare__melt_time=0.01, prepare__quench_time=0.01)
+    cfg = RunConfig().replace({"system.n_particles": 150, "prepare.melt_time": 0.01, "prepare.quench_time": 0.01})
     logs = []
     state, report = prepare(cfg, None, log=logs.append, progress=False)
     assert report["amorphous"] and report["attempt"] == 2 and len(calls) == 6
@@ -107,15 +108,15 @@ def test_a_crystallised_attempt_is_followed_by_another_random_start(monkeypatch)
     assert np.array_equal(start_state(cfg).positions, starts[0])
     calls.clear()
     with pytest.raises(PreparationFailed, match="prepare.attempts") as exc:
-        prepare(cfg.replace(prepare__attempts=1), None, log=lambda m: None, progress=False)
+        prepare(cfg.replace({"prepare.attempts": 1}), None, log=lambda m: None, progress=False)
     assert "\n" not in str(exc.value)
 
 
 def test_prepare_start_is_validated():
     with pytest.raises(ConfigError, match="prepare.start"):
-        RunConfig().replace(prepare__start="lattice")
+        RunConfig().replace({"prepare.start": "lattice"})
     with pytest.raises(ConfigError, match="prepare.attempts"):
-        RunConfig().replace(prepare__attempts=0)
+        RunConfig().replace({"prepare.attempts": 0})
 
 
 def test_default_preparation_is_amorphous():
@@ -147,7 +148,7 @@ def test_preparation_of_every_small_n_is_amorphous(phi):
     """Every N from 100 to 600 prepares without an overlap blow-up and passes the amorphous check."""
     failed = {}
     for n in range(100, 601):
-        cfg = RunConfig().replace(system__n_particles=n, system__volume_fraction=phi)
+        cfg = RunConfig().replace({"system.n_particles": n, "system.volume_fraction": phi})
         try:
             _, report = prepare(cfg, None, log=lambda m: None, progress=False)
         except Exception as exc:  # noqa: BLE001  (collected: every failing N is reported at once)
@@ -159,7 +160,7 @@ def test_preparation_of_every_small_n_is_amorphous(phi):
 def test_preparation_at_the_paper_size_is_amorphous():
     """N = 108,000 at φ = 0.54 (the paper's size): the fcc melt left 0.049 solid-like after the melt, 0.075 after
     the quench; the random start leaves a liquid (docs/preparation.md)."""
-    cfg = RunConfig().replace(system__n_particles=108000, run__threads=2)
+    cfg = RunConfig().replace({"system.n_particles": 108000, "run.threads": 2})
     _, report = prepare(cfg, None, log=lambda m: None, progress=False)
     assert report["amorphous"]
     assert report["quenched"]["solid_fraction"] < 0.01

@@ -167,8 +167,8 @@ def test_rheometer_figures_of_an_oscillatory_run(tmp_path):
     from densesusp.io.thermo import ThermoWriter
     from densesusp.plots.rheometer import rheometer_figures
 
-    cfg = RunConfig().replace(shear__mode="oscillatory", shear__strain_amplitude=0.1, shear__frequency=OMEGA,
-                              shear__cycles=4)
+    cfg = RunConfig().replace({"shear.mode": "oscillatory", "shear.strain_amplitude": 0.1, "shear.frequency": OMEGA,
+                               "shear.cycles": 4})
     cfg.write(tmp_path / "config.toml")
     thermo, _ = _tensor_table(n=len(_times(4)))
     t = _times(4)

@@ -74,8 +74,8 @@ def _recovers_rate(tmp_path, cfg, start, transient):
     _run(cfg, tmp_path / "rate", start)
     a = read_thermo(tmp_path / "rate" / "thermo.csv")
     sigma, sigma_se = block_average(a["sigma_xz"][a["strain"] > transient])
-    _run(cfg.replace(shear__mode="stress", shear__stress=sigma, shear__rate=2 * cfg.shear.rate), tmp_path / "s",
-         start)
+    _run(cfg.replace({"shear.mode": "stress", "shear.stress": sigma, "shear.rate": 2 * cfg.shear.rate}),
+         tmp_path / "s", start)
     b = read_thermo(tmp_path / "s" / "thermo.csv")
     assert b["strain"][-1] == pytest.approx(cfg.shear.strain, abs=1e-3)  # the stress-controlled run ends by strain
     rate, rate_se = block_average(b["rate"][b["strain"] > transient])

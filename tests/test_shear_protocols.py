@@ -121,17 +121,17 @@ def test_stress_control_resumes_bit_for_bit_from_its_state_dict():
 
 
 def test_make_protocol_reads_the_shear_section():
-    cfg = RunConfig().replace(shear__mode="stress", shear__stress=50.0, shear__rate=2.0)
+    cfg = RunConfig().replace({"shear.mode": "stress", "shear.stress": 50.0, "shear.rate": 2.0})
     p = make_protocol(cfg.shear)
     assert isinstance(p, StressControl) and p.stress == 50.0 and p.rate == 2.0
-    cfg = RunConfig().replace(shear__mode="oscillatory", shear__strain_amplitude=0.1, shear__frequency=1.0,
-                              shear__cycles=5)
+    cfg = RunConfig().replace({"shear.mode": "oscillatory", "shear.strain_amplitude": 0.1, "shear.frequency": 1.0,
+                               "shear.cycles": 5})
     p = make_protocol(cfg.shear)
     assert isinstance(p, OscillatoryShear) and p.rate == pytest.approx(0.1)
     assert cfg.n_steps == round(5 * 2 * math.pi / (1.0 * cfg.run.timestep))
     assert cfg.contact_stiffness == pytest.approx(1e4 * 0.1)  # the paper's rule at the peak rate γ0 ω
     assert not cfg.ends_by_strain
-    assert RunConfig().replace(shear__mode="stress", shear__stress=1.0).ends_by_strain  # the rate is not known
+    assert RunConfig().replace({"shear.mode": "stress", "shear.stress": 1.0}).ends_by_strain  # the rate is not known
     assert type(make_protocol(RunConfig().shear)) is RateControl
 
 
@@ -162,8 +162,8 @@ def test_rheometer_keys_are_validated_in_one_line(over, needle):
 def test_a_given_rate_overrides_the_mode():
     """The preparation builds its engine with rate = 0: it must stay at rest under any [shear] mode (an
     oscillating melt left a strained box whose strain the preparation then reset, overlapping spheres)."""
-    cfg = RunConfig().replace(shear__mode="oscillatory", shear__strain_amplitude=0.1, shear__frequency=1.0,
-                              shear__cycles=5)
+    cfg = RunConfig().replace({"shear.mode": "oscillatory", "shear.strain_amplitude": 0.1, "shear.frequency": 1.0,
+                               "shear.cycles": 5})
     p = make_protocol(cfg.shear, rate=0.0)
     assert type(p) is RateControl and p.advance(0.0, 1e-3, 0.0) == (0.0, 0.0)
 
@@ -171,19 +171,19 @@ def test_a_given_rate_overrides_the_mode():
 def test_sweeps_over_stresses_and_frequencies():
     from densesusp.sweep import sweep_points
 
-    cfg = RunConfig().replace(system__n_particles=256, shear__mode="stress", shear__stress=10.0, sweep__rates=[1.0],
-                              sweep__stresses=[5.0, 20.0])
+    cfg = RunConfig().replace({"system.n_particles": 256, "shear.mode": "stress", "shear.stress": 10.0,
+                               "sweep.rates": [1.0], "sweep.stresses": [5.0, 20.0]})
     points = sweep_points(cfg)
     assert [(p.config.shear.mode, p.config.shear.stress) for p in points] == [("stress", 5.0), ("stress", 20.0)]
     assert all(p.config.ends_by_strain for p in points)  # a stress-controlled point runs to its strain
-    cfg = RunConfig().replace(system__n_particles=256, shear__mode="oscillatory", shear__strain_amplitude=0.1,
-                              shear__frequency=1.0, shear__cycles=3, sweep__rates=[1.0],
-                              sweep__frequencies=[1.0, 10.0])
+    cfg = RunConfig().replace({"system.n_particles": 256, "shear.mode": "oscillatory", "shear.strain_amplitude": 0.1,
+                               "shear.frequency": 1.0, "shear.cycles": 3, "sweep.rates": [1.0],
+                               "sweep.frequencies": [1.0, 10.0]})
     points = sweep_points(cfg)
     assert [p.config.shear.frequency for p in points] == [1.0, 10.0]
     assert [p.config.n_steps for p in points] == [round(3 * 2 * math.pi / w / p.config.run.timestep)
                                                   for w, p in zip((1.0, 10.0), points)]  # three whole cycles each
     with pytest.raises(ConfigError, match=r"sweep.stresses = \[5.0\] is not allowed with shear.mode = 'rate'"):
-        RunConfig().replace(sweep__stresses=[5.0])
+        RunConfig().replace({"sweep.stresses": [5.0]})
     with pytest.raises(ConfigError, match="not an axis: use sweep.frequencies"):
-        RunConfig().replace(sweep__axes={"shear.frequency": [1.0]})
+        RunConfig().replace({"sweep.axes": {"shear.frequency": [1.0]}})

@@ -30,7 +30,7 @@ def finished_sweep(tmp_path_factory):
     # two worker processes after the parent prepared the start in-process (numba threads running): the pool must
     # not fork (GNU OpenMP aborts a forked child)
     # two replicas (seeds 1, 2), each from its own prepared state
-    rows = sweep.run_sweep(tiny_sweep_config().replace(sweep__parallel=2, sweep__seeds=[1, 2]), out,
+    rows = sweep.run_sweep(tiny_sweep_config().replace({"sweep.parallel": 2, "sweep.seeds": [1, 2]}), out,
                            log=lambda m: None, progress=False)
     return out, rows
 

@@ -11,7 +11,8 @@ from densesusp.errors import ConfigError
 
 
 def _cfg(**sweep_over):
-    data = RunConfig().replace(system__n_particles=500, system__volume_fraction=0.45, shear__strain=0.03).to_dict()
+    data = RunConfig().replace({"system.n_particles": 500, "system.volume_fraction": 0.45,
+                                "shear.strain": 0.03}).to_dict()
     data["sweep"].update(rates=[10.0], timesteps=[2e-5], parallel=1)
     data["sweep"].update(sweep_over)
     return RunConfig.from_dict(data)
@@ -85,7 +86,7 @@ def test_an_empty_prepared_state_is_prepared_again(tmp_path, monkeypatch):
 
 
 def test_run_threads_is_kept_unless_zero():
-    assert all(p.config.run.threads == 3 for p in sweep.sweep_points(_cfg().replace(run__threads=3), threads=1))
+    assert all(p.config.run.threads == 3 for p in sweep.sweep_points(_cfg().replace({"run.threads": 3}), threads=1))
     assert all(p.config.run.threads == 2 for p in sweep.sweep_points(_cfg(), threads=2))  # 0: the cores shared
 
 

@@ -78,8 +78,8 @@ def test_bad_states_are_refused_by_name(change, word):
 def test_api_run_refuses_a_nan_state(tmp_path):
     st = fcc_lattice_state(108, 0.5, 1)
     st.positions[3, 0] = np.nan
-    cfg = ds.RunConfig().replace(system__n_particles=108, system__volume_fraction=0.5, shear__rate=1.0,
-                                 shear__strain=0.02, run__timestep=1e-4, run__threads=1)
+    cfg = ds.RunConfig().replace({"system.n_particles": 108, "system.volume_fraction": 0.5, "shear.rate": 1.0,
+                                  "shear.strain": 0.02, "run.timestep": 1e-4, "run.threads": 1})
     with pytest.raises(InputError, match="particle 3"):
         ds.run(cfg, tmp_path / "r", from_state=st)
     assert not (tmp_path / "r" / "run.lock").exists()
@@ -134,8 +134,8 @@ def test_deepest_pair_matches_brute_force_minimum_image():
 
 
 def test_a_run_over_1e8_steps_warns_with_its_estimated_time():
-    cfg = ds.RunConfig().replace(system__n_particles=2048, shear__rate=1.0, shear__strain=4000.0,
-                                 run__timestep=2e-5)  # 2e8 steps
+    cfg = ds.RunConfig().replace({"system.n_particles": 2048, "shear.rate": 1.0, "shear.strain": 4000.0,
+                                  "run.timestep": 2e-5})  # 2e8 steps
     warned = [w for w in cfg.warnings() if "steps" in w]
     assert len(warned) == 1 and "2e+08 steps" in warned[0], warned
     hours = 2e8 * 2048 * 1e-6 / 3600
@@ -145,10 +145,10 @@ def test_a_run_over_1e8_steps_warns_with_its_estimated_time():
 
 def test_step_count_bound_and_kT():
     with pytest.raises(ds.ConfigError, match="shear.rate = 1e-12"):
-        ds.RunConfig().replace(shear__rate=1e-12)
+        ds.RunConfig().replace({"shear.rate": 1e-12})
     with pytest.raises(ds.ConfigError, match="model.kT"):
-        ds.RunConfig().replace(model__kT=0.0)
-    assert ds.RunConfig().replace(model__brownian=False).model.kT == 1.0
+        ds.RunConfig().replace({"model.kT": 0.0})
+    assert ds.RunConfig().replace({"model.brownian": False}).model.kT == 1.0
 
 
 def test_half_written_thermo_is_read_to_its_last_complete_row_with_a_note(tmp_path, capsys):

@@ -332,11 +332,11 @@ class SweepConfig:
         own = {"system.volume_fraction": "volume_fractions", "shear.rate": "rates", "model.friction": "friction",
                "system.seed": "seeds", "shear.strain": "strains", "run.timestep": "timesteps",
                "shear.stress": "stresses", "shear.frequency": "frequencies"}
+        known = {f.name: {sf.name for sf in fields(f.default_factory)} for f in fields(RunConfig) if f.name != "sweep"}
         for key, values in self.axes.items():
             section, _, name = key.partition(".")
-            known = {f.name: {sf.name for sf in fields(f.default_factory)} for f in fields(RunConfig)}
-            _check(f"sweep.axes[{key!r}]", key, section in known and section != "sweep" and name in known[section],
-                   "a key 'section.name' of [system], [model], [shear], [prepare] or [run]")
+            _check(f"sweep.axes[{key!r}]", key, section in known and name in known[section],
+                   "a key 'section.name' of " + ", ".join(f"[{s}]" for s in known))
             _check(f"sweep.axes[{key!r}]", key, key not in own, f"not an axis: use sweep.{own.get(key)}")
             _check(f"sweep.axes[{key!r}]", values, isinstance(values, list) and len(values) > 0
                    and len(set(map(repr, values))) == len(values), "a non-empty list of distinct values")
