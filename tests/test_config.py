@@ -76,10 +76,12 @@ def test_sweep_lists_are_typed_and_validated(tmp_path):
 # ---------------------------------------------------------------- frozen sections
 def test_a_config_refuses_assignment():
     c = RunConfig()
-    for target, name in ((c, "shear"), (c.shear, "rate"), (c.run, "timestep"), (c.run.implicit, "drift"),
-                         (c.system, "n_particles"), (c.model, "friction"), (c.prepare, "start"), (c.sweep, "rates")):
-        with pytest.raises(dataclasses.FrozenInstanceError):
-            setattr(target, name, getattr(target, name))
+    sections = [getattr(c, f.name) for f in dataclasses.fields(c)] + [c.run.implicit]
+    assert len(sections) >= 7
+    for target in [c] + sections:  # every section, and every field of each
+        for f in dataclasses.fields(target):
+            with pytest.raises(dataclasses.FrozenInstanceError):
+                setattr(target, f.name, getattr(target, f.name))
     changed = c.replace({"shear.rate": 1.0})  # a change is a new, validated config; the old one is as it was
     assert (changed.shear.rate, c.shear.rate) == (1.0, 10.0)
 

@@ -273,6 +273,7 @@ class RunSettings:
                    "the adaptive implicit step")
 
 
+NOT_AXIS_SECTIONS = ("sweep",)  # sections whose keys are no sweep axis (they describe the sweep, not a point)
 PAPER_RATES = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0]
 @dataclass(frozen=True)
 class SweepConfig:
@@ -332,7 +333,8 @@ class SweepConfig:
         own = {"system.volume_fraction": "volume_fractions", "shear.rate": "rates", "model.friction": "friction",
                "system.seed": "seeds", "shear.strain": "strains", "run.timestep": "timesteps",
                "shear.stress": "stresses", "shear.frequency": "frequencies"}
-        known = {f.name: {sf.name for sf in fields(f.default_factory)} for f in fields(RunConfig) if f.name != "sweep"}
+        known = {f.name: {sf.name for sf in fields(f.default_factory)} for f in fields(RunConfig)
+                 if f.name not in NOT_AXIS_SECTIONS}
         for key, values in self.axes.items():
             section, _, name = key.partition(".")
             _check(f"sweep.axes[{key!r}]", key, section in known and name in known[section],
