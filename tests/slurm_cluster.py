@@ -40,13 +40,18 @@ class Cluster:
             raise RuntimeError(f"{' '.join(args)}: {res.stderr.strip()}")
         return res.stdout
 
-    def release_requeued(self) -> None:
+    def release_requeued(self, seen: set | None = None) -> set:
         """SLURM holds a requeued job for two minutes (its BeginTime); release such jobs at once (a test stays
-        short; on a cluster the two minutes are nothing beside a time limit)."""
+        short; on a cluster the two minutes are nothing beside a time limit). With ``seen`` (the ids this returned
+        the call before), only those, so that a status taken in between has seen the job back in the queue."""
+        held = set()
         for line in self.run("squeue", "-h", "-o", "%i|%T|%r", check=False).splitlines():
             jid, state, reason = (line.split("|") + ["", "", ""])[:3]
             if state == "PENDING" and reason == "BeginTime":
-                self.run("scontrol", "update", f"JobId={jid}", "StartTime=now", check=False)
+                held.add(jid)
+                if seen is None or jid in seen:
+                    self.run("scontrol", "update", f"JobId={jid}", "StartTime=now", check=False)
+        return held
 
     def stop(self) -> None:
         """Cancel every job, wait (10 s at most) until the queue is empty so that no job step outlives slurmd, then

@@ -78,13 +78,14 @@ def states(st) -> dict:
 def wait_for(cluster, out, capsys, done, timeout=240, seen=None):
     """Poll --status (releasing requeued jobs) until ``done(status)``; every status seen goes to ``seen``."""
     deadline = time.time() + timeout
+    held: set = set()
     while time.time() < deadline:
         st = status(out, capsys)
         if seen is not None:
             seen.append(st)
         if done(st):
             return st
-        cluster.release_requeued()
+        held = cluster.release_requeued(held)  # a requeued job is released only after a status has seen it
         time.sleep(1.0)
     raise AssertionError(f"the sweep did not get there in {timeout} s: {states(st)}\n"
                          + cluster.run("squeue", check=False))

@@ -39,7 +39,7 @@ def test_every_command_takes_quiet():
 
 def _fake_sweep(monkeypatch):
     """run_sweep with the runs and their summaries replaced: only its progress and messages are exercised."""
-    monkeypatch.setattr(sweep, "_usable_state", lambda path: True)
+    monkeypatch.setattr(sweep, "usable_state", lambda path: True)
     monkeypatch.setattr(sweep, "_run_point", lambda toml, point_dir, start: point_dir)
     monkeypatch.setattr(sweep, "summarize_point", lambda d, p=None, window=None: {
         "point": p.name, "group": p.group, "seed": p.seed, "friction": p.friction, "volume_fraction": 0.5,

@@ -52,7 +52,7 @@ def _check(name: str, value, ok: bool, allowed: str) -> None:
         raise ConfigError(f"cluster.{name} = {value!r} is not allowed: {allowed}")
 
 
-@dataclass
+@dataclass(frozen=True)
 class ClusterConfig:
     partition: str = ""
     account: str = ""

@@ -112,13 +112,12 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
                 name = f"{base}_{'friction' if friction else 'frictionless'}{_axis_tag(point_axes)}{seed_tag(seed)}"
                 if name in points:
                     continue
-                over = {"system__volume_fraction": phi, "shear__rate": rate, "system__seed": seed,
-                        "shear__strain": sw.friction_strain_at(k) if friction else strain,
-                        "model__friction": friction, "run__timestep": sw.timestep(k, friction),
-                        "run__steps": 0, "run__threads": run_threads}
-                over.update({key.replace(".", "__", 1): value for key, value in point_axes.items()})
+                over = {"system.volume_fraction": phi, "shear.rate": rate, "system.seed": seed,
+                        "shear.strain": sw.friction_strain_at(k) if friction else strain,
+                        "model.friction": friction, "run.timestep": sw.timestep(k, friction),
+                        "run.steps": 0, "run.threads": run_threads, **point_axes}
                 try:
-                    cfg = config.replace(**over)
+                    cfg = config.replace(over)
                 except ConfigError as exc:
                     raise ConfigError(f"sweep point {name}: {exc}") from None
                 cfg = dataclasses.replace(cfg, cluster=ClusterConfig())  # where it runs is not part of a point
@@ -278,7 +277,7 @@ def collect(config: RunConfig, out_dir: str | Path) -> list[dict]:
     last job, ``densesusp sweep DIR --collect``)."""
     out = Path(out_dir)
     threads = config.cluster.cpus
-    rows = summary_rows(out, sweep_points(config.replace(run__threads=threads), threads))
+    rows = summary_rows(out, sweep_points(config.replace({"run.threads": threads}), threads))
     write_summary(out, rows)
     write_ensemble(out, ensemble([r for r in rows if r.get("status") == "done"]))
     return rows

@@ -27,6 +27,7 @@ import json
 import math
 
 from ..config import RunConfig
+from ..registry import capabilities
 
 # µs of wall time per particle-step on one thread (N, value, source)
 IMPLICIT_1T = ((2048, 8.3, "γ̇ = 1 series, N = 2048, 60,016 steps in 17.1 min (docs/performance.md)"),
@@ -73,7 +74,7 @@ def timestep(cfg: RunConfig) -> float:
 def cost_us(cfg: RunConfig, cpus: int) -> float:
     """Wall µs per particle-step at ``cpus`` threads (LAMMPS: run.ranks ranks)."""
     n = cfg.system.n_particles
-    if cfg.run.engine == "lammps":
+    if capabilities(cfg.run.engine).ranks:  # an MPI engine (LAMMPS): its measured cost per rank
         ranks = cfg.run.ranks
         return _interp_log(LAMMPS_1R, n) / ranks ** math.log2(SPEEDUP_2["lammps"])
     kind = cfg.run.integrator
@@ -90,7 +91,7 @@ def project(cfg: RunConfig, cpus: int) -> dict:
     rate = cfg.shear.rate_scale
     steps = cfg.run.steps or (int(math.ceil(cfg.shear.strain / (rate * dt))) if rate > 0 else 0)
     us = cost_us(cfg, cpus)
-    cores = cfg.run.ranks if cfg.run.engine == "lammps" else cpus
+    cores = cfg.run.ranks if capabilities(cfg.run.engine).ranks else cpus
     wall = steps * cfg.system.n_particles * us / 3.6e9
     return {"dt": dt, "steps": steps, "us_per_particle_step": us, "wall_hours": wall, "core_hours": wall * cores,
             "cores": cores}
@@ -102,7 +103,7 @@ def plan(config: RunConfig, slots: int | None = None) -> dict:
     from ..sweep import sweep_points
 
     c = config.cluster
-    points = sweep_points(config.replace(run__threads=c.cpus), c.cpus)
+    points = sweep_points(config.replace({"run.threads": c.cpus}), c.cpus)
     usable = max(1, c.time_limit_s - c.signal_lead)
     rows, prep = [], {}
     for p in points:

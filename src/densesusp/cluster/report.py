@@ -15,7 +15,7 @@ def status_rows(config: RunConfig, out: Path) -> list[dict]:
     from .status import point_states
 
     cpus = config.cluster.cpus
-    points = sweep_points(config.replace(run__threads=cpus), cpus)
+    points = sweep_points(config.replace({"run.threads": cpus}), cpus)
     jobs = job_ids(out)
     recorded = {}
     try:
@@ -34,7 +34,7 @@ def preparation_rows(config: RunConfig, out: Path) -> list[dict]:
     jobs = job_ids(out)
     q = (queue() if jobs else None) or {}
     rows, seen = [], set()
-    for p in sweep_points(config.replace(run__threads=config.cluster.cpus), config.cluster.cpus):
+    for p in sweep_points(config.replace({"run.threads": config.cluster.cpus}), config.cluster.cpus):
         if p.friction or p.prepared in seen:
             continue
         seen.add(p.prepared)

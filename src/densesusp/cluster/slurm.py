@@ -34,6 +34,7 @@ from pathlib import Path
 
 from ..config import RunConfig
 from ..errors import DensesuspError
+from ..registry import capabilities
 from ..rundir import RunDirectory
 from ..sweep import SweepPoint, prepared_path, start_of, sweep_points, usable_state
 from ..engines.lammps import MPI_LAUNCHER_ENV  # how a LAMMPS point's ranks start in a job (srun)
@@ -152,7 +153,7 @@ def point_script(config: RunConfig, out: Path, p: SweepPoint, start: Path) -> st
            f"{shlex.quote(str(start))}) --quiet")
     body = RUN_BODY.format(failed=f"jobs/{p.name}.failed", log_dir=d, run=run, log=f"{d}/run.log",
                            max_returns=config.cluster.max_returns)
-    ranks = p.config.run.ranks if p.config.run.engine == "lammps" else 1
+    ranks = p.config.run.ranks if capabilities(p.config.run.engine).ranks else 1
     return "\n".join(_header(config, p.name, out, requeue=True, ranks=ranks)) + "\n" + body
 
 
@@ -184,7 +185,7 @@ def submit(config: RunConfig, out_dir: str | Path, log=print) -> dict[str, str]:
     the jobs now in the queue for the sweep (submitted now or still queued from before)."""
     _tool("sbatch")
     cpus = config.cluster.cpus
-    points = sweep_points(config.replace(run__threads=cpus), cpus)  # every point validated first
+    points = sweep_points(config.replace({"run.threads": cpus}), cpus)  # every point validated first
     out = RunDirectory(out_dir, "sweep directory").create().path
     with RunDirectory(out, "sweep directory").locked():
         return _submit_locked(config, out, points, log)
