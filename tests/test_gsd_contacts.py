@@ -149,7 +149,7 @@ def _old_layout(path, counts):
 
 
 @pytest.mark.parametrize("counts", [(0, 5, 0, 7), (5, 0, 7, 0)])
-def test_a_file_in_the_earlier_layout_reads_each_frame_as_it_was(tmp_path, counts):
+def test_a_file_in_the_earlier_layout_reads_each_frame_as_it_was(tmp_path, counts, capsys):
     path = tmp_path / "old.gsd"
     written = _old_layout(path, counts)
     gap = counts.index(0, 1) if counts[0] else 2  # a frame without contacts after one with them
@@ -174,8 +174,11 @@ def test_a_file_in_the_earlier_layout_reads_each_frame_as_it_was(tmp_path, count
     notes = [str(w.message) for w in caught]
     assert len(notes) == 2 and "earlier densesusp" in notes[0] and "\n" not in notes[0]  # one per opening
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.simplefilter("always")
+        capsys.readouterr()
         assert cli.main(["analyze", str(path), "--out", str(tmp_path / "a"), "--no-progress"]) == 0
+    said = [line for line in capsys.readouterr().err.splitlines() if "earlier densesusp" in line]
+    assert said and all(line.startswith("densesusp: note: ") for line in said), said  # one plain line each
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert [row["n_contacts"] for row in summary["per_frame"]] == list(counts)
 

@@ -15,6 +15,7 @@ import argparse
 import errno
 import os
 import sys
+import warnings
 from pathlib import Path
 
 from . import __version__
@@ -419,9 +420,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one plain line on stderr: densesusp's own as "densesusp: <text>", another package's with its
+    category and file (Python's default format spans two lines and shows the source line)."""
+    text = " ".join(str(message).split())
+    own = filename == "densesusp" or f"{os.sep}densesusp{os.sep}" in str(filename)
+    print(f"densesusp: {text}" if own else f"densesusp: warning from {Path(filename).name}: {text} "
+          f"({category.__name__})", file=sys.stderr if file is None else file)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; expected failures give one line on stderr and a nonzero exit (see the module docstring)."""
     args = build_parser().parse_args(argv)
+    shown, warnings.showwarning = warnings.showwarning, one_line_warning
+    try:
+        return _dispatch(args)
+    finally:
+        warnings.showwarning = shown
+
+
+def _dispatch(args) -> int:
     try:
         return args.func(args)
     except RunInterrupted as exc:

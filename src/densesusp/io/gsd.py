@@ -64,7 +64,7 @@ class _ContactsOfItsOwn:
         if name in self._bond_logs and not self._file.chunk_exists(frame=frame, name=name):
             if not self._noted:
                 self._noted = True
-                # one line ("densesusp:0: UserWarning: note: ..."), once per file and process
+                # one line, once per file and process (the CLI prints it as "densesusp: note: ...")
                 warnings.warn_explicit(f"note: {str(self._path)!r} was written by an earlier densesusp, which left "
                                        "the contact chunks out of frames without contacts: those frames read as "
                                        "having none", UserWarning, "densesusp", 0, module=__name__,
