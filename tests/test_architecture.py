@@ -218,3 +218,55 @@ def test_what_an_engine_can_do_is_asked_of_the_registry_not_its_name():
     found = [hit for p in PACKAGE.rglob("*.py") for hit in engine_name_checks(p.read_text(), str(p.relative_to(SRC)))
              if hit not in ENGINE_NAME_CHECKS_ALLOWED]
     assert not found, found
+
+
+def run_directory_names() -> tuple[set[str], set[str]]:
+    """The file names (``thermo.csv``, ...) and the directory names (``points``, ...) that schema.py gives."""
+    import densesusp.schema as schema
+
+    values = {v for k, v in vars(schema).items() if k.isupper() and isinstance(v, str)}
+    dirs = {schema.SWEEP_POINTS, schema.SWEEP_PREPARED, schema.SWEEP_JOBS, schema.ANALYSIS}
+    return {v for v in values if "." in v and "/" not in v and not v.startswith(".")}, dirs
+
+
+def file_name_literals(source: str, label: str = "") -> list[str]:
+    """String literals that spell a run directory's file (docstrings excepted; prose in a message may name one):
+    a literal that is a file name or starts with one (``"prepared.gsd.tmp"``) or with ``/`` and one
+    (``f"{d}/checkpoint.npz"``), and a directory name joined with ``/`` (``out / "points"``, ``"points/"``)."""
+    files, dirs = run_directory_names()
+    tree = ast.parse(source)
+    docs = {id(node.body[0].value) for node in ast.walk(tree)
+            if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body
+            and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant)}
+    joined = {id(side) for node in ast.walk(tree) if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div)
+              for side in (node.left, node.right)}
+    out = []
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Constant) and isinstance(node.value, str)) or id(node) in docs:
+            continue
+        v = node.value
+        spelled = any(v == f or v.startswith((f + ".", "/" + f)) for f in files) or any(
+            v.startswith(d + "/") or (v == d and id(node) in joined) for d in dirs)
+        if spelled:
+            out.append((node.lineno, node.col_offset, f"{label}:{node.lineno} {v!r}"))
+    return [hit for *_, hit in sorted(out)]
+
+
+def test_the_checker_sees_a_planted_file_name():
+    planted = ('"""Reads thermo.csv (a docstring may name it)."""\n'
+               'def read(d, out):\n    """config.toml too."""\n    t = d / "thermo.csv"\n'
+               '    p = out / "points" / "x"\n    s = f"{d}/checkpoint.npz || echo"\n    q = f"points/{d}"\n'
+               '    tmp = "prepared.gsd.tmp"\n    msg = "holds no thermo.csv: give a run directory"\n'
+               '    row = {"points": 3}\n')
+    assert [hit.split(" ", 1)[1] for hit in file_name_literals(planted)] == [
+        "'thermo.csv'", "'points'", "'/checkpoint.npz || echo'", "'points/'", "'prepared.gsd.tmp'"]
+    # and on a real module with one literal put back in
+    source = (PACKAGE / "report.py").read_text().replace("directory / schema.REPORT", 'directory / "report.html"')
+    assert len(file_name_literals(source)) == 1
+
+
+def test_no_run_directory_file_name_outside_schema():
+    """A run (or sweep) directory's files are named once, in schema.py, and read through rundir.RunDirectory."""
+    found = [hit for p in PACKAGE.rglob("*.py") if p.name != "schema.py"
+             for hit in file_name_literals(p.read_text(), str(p.relative_to(SRC)))]
+    assert not found, found

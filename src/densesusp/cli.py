@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-from . import __version__
+from . import __version__, schema
 from .config import ConfigError, RunConfig
 from .errors import DensesuspError, InputError, RunInterrupted, SimulationUnstable
 from .registry import capabilities, engine_names
@@ -78,7 +78,7 @@ def _load(args) -> RunConfig:
             raise ConfigError(f"--engine {args.engine!r} is not allowed: one of {engine_names()} (more by a plug-in, "
                               "docs/architecture.md)")
         overrides["run.engine"] = args.engine
-    stored = Path(args.out) / "config.toml" if getattr(args, "out", None) is not None else None
+    stored = Path(args.out) / schema.CONFIG if getattr(args, "out", None) is not None else None
     if args.config is None and args.command == "run" and stored.is_file():  # a rerun: the directory's own config
         return RunConfig.load(stored, overrides)
     if args.config is None:  # the paper's defaults
@@ -153,7 +153,7 @@ def cmd_prepare(args) -> int:
         _compile_note(cfg)  # after the directory's checks: a refused --out prints only its error
         with interrupt_on_signals("the preparation"):
             prepare(cfg, args.out, log=_log, progress=not args.quiet)
-    _log(f"prepared state: {Path(args.out) / 'prepared.gsd'}")
+    _log(f"prepared state: {Path(args.out) / schema.PREPARED}")
     return 0
 
 
@@ -164,7 +164,7 @@ def _sweep_directory(args) -> Path:
     if given is None:
         raise InputError(f"sweep {flag}: give the sweep directory (densesusp sweep DIR {flag})")
     directory = _check_directory(given, f"sweep {flag}: directory")
-    if not (directory / "sweep.toml").is_file():
+    if not (directory / schema.SWEEP_CONFIG).is_file():
         raise InputError(f"sweep {flag}: {str(directory)!r} holds no sweep.toml: give a directory written by "
                          "densesusp sweep")
     return directory
@@ -176,12 +176,12 @@ def cmd_sweep(args) -> int:
 
     if args.status or args.collect:
         directory = _sweep_directory(args)
-        cfg = RunConfig.load(directory / "sweep.toml")
+        cfg = RunDirectory(directory).sweep_config()
         if args.collect:
             from .sweep import collect
 
             collect(cfg, directory)
-            print(f"summary: {directory / 'summary.csv'}", file=sys.stderr)
+            print(f"summary: {directory / schema.SUMMARY_CSV}", file=sys.stderr)
             return 0
         from .cluster.report import print_status
 
@@ -212,7 +212,7 @@ def cmd_sweep(args) -> int:
         nb, nb_se = r.get("eta_r_nonbrownian_mean", float("nan")), r.get("eta_r_nonbrownian_sem", float("nan"))
         print(f"{r['point']:36s} {r['peclet']:7.3g} {r['eta_r_mean']:9.3f} {r['eta_r_sem']:7.2f} {nb:9.3f} "
               f"{nb_se:7.2f} {r['ordered_fraction']:8.3f} {r['strain_reached']:7.3g} {r['steady']}")
-    print(f"summary: {Path(args.out) / 'summary.csv'}", file=sys.stderr)
+    print(f"summary: {Path(args.out) / schema.SUMMARY_CSV}", file=sys.stderr)
     return _sweep_failures(rows)
 
 
@@ -240,22 +240,22 @@ def _check_directory(path: Path, what: str) -> Path:
 
 def _check_run_directory(path: Path, what: str = "run directory") -> Path:
     """A run directory whose thermo.csv has at least one row and whose config.toml loads."""
-    _check_directory(path, what)
-    thermo = path / "thermo.csv"
-    if not thermo.is_file():
-        raise InputError(f"{what} {str(path)!r} holds no thermo.csv: give a directory written by densesusp run")
-    from .io.thermo import read_thermo
+    from .rundir import RunDirectory
 
+    _check_directory(path, what)
+    rd = RunDirectory(path, what)
+    if not rd.thermo_path.is_file():
+        raise InputError(f"{what} {str(path)!r} holds no thermo.csv: give a directory written by densesusp run")
     try:
-        rows = len(next(iter(read_thermo(thermo).values()), []))  # complete rows (a cut last one left out)
+        rows = len(next(iter(rd.thermo().values()), []))  # complete rows (a cut last one left out)
     except (StopIteration, ValueError):
         rows = 0
     if rows < 1:
         raise InputError(f"{what} {str(path)!r}: thermo.csv has no samples yet (a run shorter than "
                          "run.sample_every, or stopped before its first sample); run it longer first")
-    if not (path / "config.toml").is_file():
+    if not rd.config_path.is_file():
         raise InputError(f"{what} {str(path)!r} holds no config.toml: give a directory written by densesusp run")
-    RunConfig.load(path / "config.toml")
+    rd.config()
     from .analysis.rheology import thermo_note
 
     note = thermo_note(path)
@@ -266,10 +266,10 @@ def _check_run_directory(path: Path, what: str = "run directory") -> Path:
 
 def cmd_report(args) -> int:
     from .report import write_report
+    from .rundir import RunDirectory
 
     directory = _check_directory(args.directory, "report: directory")
-    if not ((directory / "sweep.toml").exists() or (directory / "summary.json").exists()) or not (
-            directory / "points").is_dir():  # a sweep: write_report says what it lacks
+    if not RunDirectory(directory).is_sweep():  # a sweep: write_report says what it lacks
         _check_run_directory(directory, "report: run directory")
     print(write_report(directory))
     return 0

@@ -150,17 +150,19 @@ def prepare(config: RunConfig, out_dir: str | Path | None = None, log=print, pro
     state.box.strain = 0.0
     if out_dir is not None:
         from .io.gsd import TrajectoryWriter
+        from .rundir import RunDirectory
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        target = out / "prepared.gsd"
+        rd = RunDirectory(out)
+        target = rd.prepared_path
         try:  # whole or not at all (a kill mid-write leaves only the .tmp); a full disk reports no name: name it
-            tmp = out / "prepared.gsd.tmp"
+            tmp = target.with_name(target.name + ".tmp")
             writer = TrajectoryWriter(tmp)
             writer.write(state, 0.0)
             writer.close()
             tmp.replace(target)
-            target = out / "prepare.json"
+            target = rd.prepare_report_path
             target.write_text(json.dumps(report, indent=2))
         except OSError as exc:
             raise OSError(exc.errno, exc.strerror or str(exc), str(exc.filename or target)) from None

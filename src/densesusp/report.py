@@ -35,11 +35,13 @@ import json
 import math
 from pathlib import Path
 
+from . import schema
 from .errors import InputError
 from .plots import figures
 from .plots.rheology import plot_viscosity_vs_strain
 from .plots.rheometer import rheometer_figures
 from .report_labels import frame_table
+from .rundir import RunDirectory
 
 CAPTIONS = {
     "viscosity_vs_strain": "Relative viscosity η_r = 1 + σ_xz/(η0 γ̇) against strain, and its split by force.",
@@ -97,10 +99,8 @@ def _linspace(a, b, n):
 
 
 def _shear(run_dir: Path):
-    from .config import RunConfig
-
-    cfg = run_dir / "config.toml"
-    return RunConfig.load(cfg).shear if cfg.is_file() else None
+    rd = RunDirectory(run_dir)
+    return rd.config().shear if rd.config_path.is_file() else None
 
 
 def frame_cycles(run_dir: Path, frames, frequency: float) -> list[float]:
@@ -108,9 +108,8 @@ def frame_cycles(run_dir: Path, frames, frequency: float) -> list[float]:
     runs at a fixed step, so a frame's time is thermo.csv's first time plus its steps since that row times Δt (a
     frame before the first sample, the start, included)."""
     from .analysis.rheometer import cycle_origin
-    from .io.thermo import read_thermo
 
-    t = read_thermo(run_dir / "thermo.csv")
+    t = RunDirectory(run_dir).thermo()
     step, time = t["step"], t["time"]
     dt = (time[-1] - time[0]) / (step[-1] - step[0]) if len(step) > 1 and step[-1] > step[0] else 0.0
     t0 = cycle_origin(time)
@@ -126,7 +125,7 @@ def run_figures(run_dir: Path, out: Path, summary: dict | None = None) -> dict[s
     if not oscillating:  # σ/γ̇ of an oscillation divides by a rate that passes through zero
         figs["viscosity_vs_strain"] = plot_viscosity_vs_strain(run_dir, out / "viscosity_vs_strain.png")
     figs.update(rheometer_figures(run_dir, out, summary))
-    traj = run_dir / "trajectory.gsd"
+    traj = RunDirectory(run_dir).trajectory_path
     frames = _pick_frames(traj) if traj.exists() else []
     if frames:
         last = frames[-1]
@@ -155,22 +154,21 @@ def run_figures(run_dir: Path, out: Path, summary: dict | None = None) -> dict[s
 
 def caption_values(run_dir: Path | None) -> dict[str, str]:
     """The values the captions name, as the figures used them (the local-φ radius of the last frame's box)."""
-    from .analysis.frame import read_frames
     from .analysis.local_density import RADIUS, local_phi_radius
 
-    traj = run_dir / "trajectory.gsd" if run_dir is not None else None
-    last = next(read_frames(traj, -1), None) if traj is not None and traj.exists() else None
+    rd = RunDirectory(run_dir) if run_dir is not None else None
+    last = next(rd.frames(-1), None) if rd is not None and rd.trajectory_path.exists() else None
     return {"local_phi_radius": f"{local_phi_radius(last.box) if last is not None else RADIUS:.3g}"}
 
 
 def run_notes(run_dir: Path) -> list[str]:
     """What the run's frames cannot show (lean ``run.frame_contents``): the figures skipped, one line each."""
-    from .analysis.frame import missing_notes, read_frames, run_has_friction
+    from .analysis.frame import missing_notes, run_has_friction
 
-    traj = run_dir / "trajectory.gsd"
-    if not traj.exists():
+    rd = RunDirectory(run_dir)
+    if not rd.trajectory_path.exists():
         return []
-    last = next(read_frames(traj, -1), None)
+    last = next(rd.frames(-1), None)
     return [] if last is None else missing_notes(last, run_has_friction(run_dir))
 
 
@@ -178,13 +176,14 @@ def sweep_figures(sweep_dir: Path, out: Path) -> tuple[dict[str, Path], list[dic
     """Figures of a sweep directory; returns (figures, summary rows, ensemble rows)."""
     from .sweep import ensemble
 
-    every = json.loads((sweep_dir / "summary.json").read_text())
+    sweep = RunDirectory(sweep_dir)
+    every = sweep.summary()
     rows = [r for r in every if r.get("status", "done") == "done"]  # failed / held points: notes, no figures
-    ens_path = sweep_dir / "ensemble.json"
-    ens = json.loads(ens_path.read_text()) if ens_path.exists() else ensemble(rows)
+    ens = sweep.ensemble()
+    ens = ens if ens is not None else ensemble(rows)
     out.mkdir(parents=True, exist_ok=True)
     figs = {"viscosity_vs_peclet": figures.viscosity_vs_peclet(ens, out / "viscosity_vs_peclet.png")}
-    points = sweep_dir / "points"
+    points = sweep_dir / schema.SWEEP_POINTS
     first_seed = rows[0].get("seed") if rows else None
     base = [r for r in rows if r.get("seed") == first_seed]  # strain series of one replica
     series = []
@@ -219,19 +218,17 @@ def run_answer(run_dir: Path) -> dict:
     """The numbers the page leads with (see the module docstring)."""
     from .analysis.bond_order import LayerBondOrder
     from .analysis.density import DensityProfile
-    from .analysis.frame import read_frames
     from .analysis.steady import steady_viscosity
-    from .config import RunConfig
-    from .io.thermo import read_thermo
 
-    cfg = RunConfig.load(run_dir / "config.toml") if (run_dir / "config.toml").exists() else None
+    rd = RunDirectory(run_dir)
+    cfg = rd.config() if rd.config_path.exists() else None
     ans: dict = {}
-    thermo = read_thermo(run_dir / "thermo.csv")
+    thermo = rd.thermo()
     if len(thermo.get("strain", [])):  # the one η_r of the run: the same as summary.json and summary.csv
-        sv = steady_viscosity(run_dir / "thermo.csv")
+        sv = steady_viscosity(rd.thermo_path)
         ans.update(eta_r=sv["eta_r"]["mean"], eta_r_sem=sv["eta_r"]["sem"], window=tuple(sv["strain_window"]),
                    steady=sv["steady"], steady_reason=sv["steady_reason"], strain=float(thermo["strain"][-1]))
-    frames = list(read_frames(run_dir / "trajectory.gsd", -1, None)) if (run_dir / "trajectory.gsd").exists() else []
+    frames = list(rd.frames(-1, None)) if rd.trajectory_path.exists() else []
     if frames:
         f = frames[-1]
         d = DensityProfile().compute(f)
@@ -493,41 +490,41 @@ def _columns(rows: list[dict], columns) -> list:
 def write_report(directory: str | Path, out: str | Path | None = None, view: bool = True) -> Path:
     """Figures (PNG under DIR/report/) and DIR/report.html for a run or a sweep directory."""
     directory = Path(directory)
+    rd = RunDirectory(directory)
     fig_dir = directory / "report"
     tables = view_html = ""
     notes: list[str] = []
     mode = "rate"
-    if (directory / "summary.json").exists() and (directory / "points").exists():
+    if rd.summary_path.exists() and rd.points_path.exists():
         figs, rows, ens = sweep_figures(directory, fig_dir)
         notes = [f"point {r['point']} {r['status']}: {r.get('error', '')}" for r in
-                 json.loads((directory / "summary.json").read_text()) if r.get("status", "done") != "done"]
+                 rd.summary() if r.get("status", "done") != "done"]
         answer = "<h2>Answer: one row per point (mean ± s.e. over the seeds)</h2>" + _table(ens, _columns(ens, SWEEP_COLUMNS))
         tables = "<h2>Every run</h2>" + _table(rows, _columns(rows, RUN_COLUMNS))
-        config_text = (directory / "sweep.toml").read_text() if (directory / "sweep.toml").exists() else ""
+        config_text = rd.sweep_config_path.read_text() if rd.sweep_config_path.exists() else ""
         title = f"sweep {directory.name}"
-        view_dir = next((directory / "points" / r["point"] for r in sorted(rows, key=lambda r: -r["rate"])
+        view_dir = next((directory / schema.SWEEP_POINTS / r["point"] for r in sorted(rows, key=lambda r: -r["rate"])
                          if not r["friction"]), None)
-    elif (directory / "thermo.csv").exists():
+    elif rd.thermo_path.exists():
         ans = run_answer(directory)
         figs = run_figures(directory, fig_dir, ans.get("rheometer"))
         notes = run_notes(directory)
         answer = answer_html(ans)
         mode = ans["mode"]
-        config_text = (directory / "config.toml").read_text() if (directory / "config.toml").exists() else ""
-        summary = directory / "analysis" / "summary.json"
-        if summary.exists():
-            last = json.loads(summary.read_text()).get("last", {})
+        config_text = rd.config_path.read_text() if rd.config_path.exists() else ""
+        if rd.analysis_summary_path.exists():
+            last = json.loads(rd.analysis_summary_path.read_text()).get("last", {})
             tables = "<h2>Last analysed frame (densesusp analyze)</h2>" + frame_table(last)
         title = f"run {directory.name}"
         view_dir = directory
-    elif (directory / "sweep.toml").exists() and (directory / "points").is_dir():
+    elif rd.sweep_config_path.exists() and rd.points_path.is_dir():
         raise InputError(f"report: sweep {str(directory)!r} has no summary.json yet (its points are still running "
                          f"or were stopped): see densesusp sweep {directory} --status, and run the sweep's command "
                          "again to finish it")
     else:
         raise InputError(f"report: {directory} is neither a run directory (thermo.csv) nor a sweep "
                          f"(summary.json + points/)")
-    if view and view_dir is not None and (view_dir / "trajectory.gsd").exists():
+    if view and view_dir is not None and RunDirectory(view_dir).trajectory_path.exists():
         from .plots.view import view_section
 
         view_html = view_section(view_dir)
@@ -542,6 +539,6 @@ def write_report(directory: str | Path, out: str | Path | None = None, view: boo
         parts.append(f"<figure>{_img(path)}<figcaption>{html.escape(caption)}</figcaption></figure>")
     page = PAGE.format(title=html.escape(title), answer=answer, tables=tables, figures="\n".join(parts),
                        view=view_html, config=html.escape(config_text))
-    out = Path(out) if out else directory / "report.html"
+    out = Path(out) if out else directory / schema.REPORT
     out.write_text(page, encoding="utf-8")
     return out

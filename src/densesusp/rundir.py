@@ -9,6 +9,11 @@ The lock is an advisory ``flock`` on ``run.lock``, which holds the owner's PID: 
 owner dies (kill -9 included), so a lock file left behind by a dead process is stale and is taken over, with a
 note naming the dead PID. A run that holds the directory's checkpoint and run info is *resumable*: what a rerun may
 change is decided by :func:`config_differences` (in :mod:`densesusp.simulation`).
+
+:class:`RunDirectory` is the one reader of these files too: ``config()``, ``thermo()``, ``frames()``,
+``summary()``, ``run_info()``, and the paths of a sweep directory (``sweep.toml``, ``points/<point>/``,
+``summary.json``, ``ensemble.json``, ``prepared/<start>/``, ``jobs/``). No other module spells a file name
+(tests/test_architecture.py checks it).
 """
 
 from __future__ import annotations
@@ -90,6 +95,72 @@ class RunDirectory:
     def lock_path(self) -> Path:
         return self.file(schema.LOCK)
 
+    @property
+    def prepared_path(self) -> Path:
+        return self.file(schema.PREPARED)
+
+    @property
+    def prepare_report_path(self) -> Path:
+        return self.file(schema.PREPARE_REPORT)
+
+    @property
+    def log_path(self) -> Path:
+        return self.file(schema.RUN_LOG)
+
+    @property
+    def analysis_path(self) -> Path:
+        """Where ``densesusp analyze`` writes by default (its summary.json, tables and arrays)."""
+        return self.file(schema.ANALYSIS)
+
+    @property
+    def analysis_summary_path(self) -> Path:
+        return self.analysis_path / schema.SUMMARY
+
+    # a sweep directory: its configuration, one run directory per point, its summary and ensemble tables
+    @property
+    def sweep_config_path(self) -> Path:
+        return self.file(schema.SWEEP_CONFIG)
+
+    @property
+    def points_path(self) -> Path:
+        return self.file(schema.SWEEP_POINTS)
+
+    @property
+    def jobs_path(self) -> Path:
+        return self.file(schema.SWEEP_JOBS)
+
+    @property
+    def summary_path(self) -> Path:
+        return self.file(schema.SUMMARY)
+
+    @property
+    def summary_csv_path(self) -> Path:
+        return self.file(schema.SUMMARY_CSV)
+
+    @property
+    def ensemble_path(self) -> Path:
+        return self.file(schema.ENSEMBLE)
+
+    @property
+    def report_path(self) -> Path:
+        return self.file(schema.REPORT)
+
+    def point(self, name: str) -> "RunDirectory":
+        """The run directory of one point of a sweep directory."""
+        return RunDirectory(self.points_path / name, f"sweep point {name!r}")
+
+    def preparation(self, name: str) -> "RunDirectory":
+        """The directory of one amorphous start of a sweep directory (its prepared.gsd, prepare.log)."""
+        return RunDirectory(self.file(schema.SWEEP_PREPARED) / name, f"sweep preparation {name!r}")
+
+    def failed_mark(self, name: str) -> Path:
+        """jobs/<name>.failed of a SLURM sweep: the mark a failed job leaves."""
+        return self.jobs_path / f"{name}{schema.FAILED_SUFFIX}"
+
+    def is_sweep(self) -> bool:
+        """A finished or started sweep: sweep.toml or summary.json, and points/."""
+        return (self.sweep_config_path.exists() or self.summary_path.exists()) and self.points_path.is_dir()
+
     def create(self) -> "RunDirectory":
         """Make the directory (and its parents); an existing file in the way is a RunDirectoryError."""
         for parent in (self.path, *self.path.parents):
@@ -160,7 +231,46 @@ class RunDirectory:
             raise RunDirectoryError(f"{self.what} {str(self.path)!r}: its {schema.CONFIG} cannot be used ({exc}); "
                                     "give another --out") from exc
 
+    # ------------------------------------------------------------------ readers (the one place that parses the files)
+    def config(self) -> RunConfig:
+        """The run's resolved configuration (config.toml); a ConfigError when it does not load."""
+        return RunConfig.load(self.config_path)
+
+    def sweep_config(self) -> RunConfig:
+        """A sweep directory's configuration (sweep.toml)."""
+        return RunConfig.load(self.sweep_config_path)
+
+    def thermo(self) -> dict:
+        """thermo.csv as {column: array} (:func:`densesusp.io.thermo.read_thermo`: complete rows only)."""
+        from .io.thermo import read_thermo
+
+        return read_thermo(self.thermo_path)
+
+    def frames(self, start: int = 0, stop: int | None = None, stride: int = 1, *, validate: bool = True):
+        """The trajectory's frames (:func:`densesusp.analysis.frame.read_frames`: negative indices count from the
+        end; an InputError when there is no trajectory)."""
+        from .analysis.frame import read_frames
+
+        return read_frames(self.trajectory_path, start, stop, stride, validate=validate)
+
+    def summary(self):
+        """summary.json: a sweep's rows (a list), or for a run directory its analysis summary (analysis/summary.json,
+        a dict); None when the directory holds neither."""
+        for path in (self.summary_path, self.analysis_summary_path):
+            if path.is_file():
+                return json.loads(path.read_text())
+        return None
+
+    def ensemble(self) -> list[dict] | None:
+        """ensemble.json of a sweep directory (None without one)."""
+        return json.loads(self.ensemble_path.read_text()) if self.ensemble_path.exists() else None
+
+    def run_info(self) -> dict:
+        """run.json (start/end step or strain, engine, start state) as written, unchecked."""
+        return json.loads(self.runinfo_path.read_text())
+
     def runinfo(self) -> dict:
+        """run.json of a resumable run, checked: a RunDirectoryError naming the directory when it is damaged."""
         try:
             info = json.loads(self.runinfo_path.read_text())
             int(info["start_step"])

@@ -18,6 +18,18 @@ PREPARED = "prepared.gsd"  # the amorphous start written by ``densesusp prepare`
 PREPARE_REPORT = "prepare.json"  # the amorphous check of the preparation
 SWEEP_CONFIG = "sweep.toml"  # a sweep directory: its resolved configuration
 SWEEP_POINTS = "points"  # a sweep directory: one run directory per point under it
+SWEEP_PREPARED = "prepared"  # a sweep directory: one preparation directory per amorphous start under it
+SWEEP_JOBS = "jobs"  # a SLURM sweep: the job scripts and the <name>.failed marks under it
+FAILED_SUFFIX = ".failed"  # jobs/<point>.failed, jobs/prepare_<name>.failed: a job that failed
+SUMMARY = "summary.json"  # a sweep's rows (summary.csv's), or a run's analysis summary under ANALYSIS
+SUMMARY_CSV = "summary.csv"  # a sweep's rows, one per point
+ENSEMBLE = "ensemble.json"  # a sweep's means over the seeds
+ENSEMBLE_CSV = "ensemble.csv"
+RUN_LOG = "run.log"  # a sweep point's log (its last line the error of a failed point)
+PREPARE_LOG = "prepare.log"  # a sweep preparation's log
+ANALYSIS = "analysis"  # ``densesusp analyze``'s output directory inside a run directory
+REPORT = "report.html"  # ``densesusp report``'s page
+VIEW = "view.html"  # ``densesusp view``'s interactive page
 # the files a run writes in place (never through a symbolic link: rundir.RunDirectory.check_no_links)
 RUN_FILES = (CONFIG, RUNINFO, THERMO, TRAJECTORY, CHECKPOINT, PREPARED, PREPARE_REPORT)
 

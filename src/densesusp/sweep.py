@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import schema
 from .config import RunConfig
 from .cluster.status import last_log_line, point_states
 from .config_cluster import ClusterConfig
@@ -130,7 +131,7 @@ def sweep_points(config: RunConfig, threads: int = 1) -> list[SweepPoint]:
 
 
 def prepared_path(out: Path, point: SweepPoint) -> Path:
-    return out / "prepared" / point.prepared / "prepared.gsd"
+    return out / schema.SWEEP_PREPARED / point.prepared / schema.PREPARED
 
 
 def usable_state(path: Path) -> bool:
@@ -151,9 +152,10 @@ def _run_point(point_config_toml: str, point_dir: str, start: str) -> str:
     last line of the point's run.log (``error: ...``), which summary.csv quotes."""
     import tempfile
 
+    from .rundir import RunDirectory
     from .simulation import run
 
-    log_path = Path(point_dir) / "run.log"
+    log_path = Path(point_dir) / schema.RUN_LOG
     Path(point_dir).mkdir(parents=True, exist_ok=True)
     with open(log_path, "a") as log:
         try:
@@ -164,7 +166,7 @@ def _run_point(point_config_toml: str, point_dir: str, start: str) -> str:
                 cfg = RunConfig.load(path)
             finally:
                 os.unlink(path)
-            run(cfg, point_dir, start if not (Path(point_dir) / "checkpoint.npz").exists() else None,
+            run(cfg, point_dir, start if not RunDirectory(point_dir).checkpoint_path.exists() else None,
                 progress=False, prepare_log=lambda m: print(m, file=log, flush=True))
         except Exception as exc:
             print(f"error: {error_line(exc)}", file=log, flush=True)
@@ -211,7 +213,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
     points = sweep_points(config, threads)  # every point validated before anything is written or prepared
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    config.write(out / "sweep.toml")
+    config.write(out / schema.SWEEP_CONFIG)
     preparations = {}
     for p in points:
         if not p.friction:
@@ -228,7 +230,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
     n_done = 0
 
     def job(p: SweepPoint):
-        return p.config.to_toml(), str(out / "points" / p.name), str(start_of(out, p, points))
+        return p.config.to_toml(), str(out / schema.SWEEP_POINTS / p.name), str(start_of(out, p, points))
 
     def finished(name: str, outcome) -> None:
         nonlocal n_done
@@ -240,7 +242,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
     # point holds up its own children only
     from .cluster.local import run_tasks
 
-    describe = (lambda name, exc: last_log_line(out / "points" / name) or error_line(exc))
+    describe = (lambda name, exc: last_log_line(out / schema.SWEEP_POINTS / name) or error_line(exc))
     outcomes = run_tasks([(p.name, p.parent, job(p)) for p in points], _run_point, workers, describe, finished)
     bar.close()
     rows = summary_rows(out, points, outcomes)
@@ -252,7 +254,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
 def start_of(out: Path, point: SweepPoint, points: list[SweepPoint]) -> Path:
     """Where a point starts: its frictionless parent's end state (trajectory.gsd), else its prepared state."""
     if point.parent:
-        return out / "points" / point.parent / "trajectory.gsd"
+        return out / schema.SWEEP_POINTS / point.parent / schema.TRAJECTORY
     return prepared_path(out, point)
 
 
@@ -269,7 +271,7 @@ def summary_rows(out: Path, points: list[SweepPoint], outcomes: dict | None = No
         status, error = outcomes[p.name]
         if status == "stopped":
             error = error or "not at its strain and not running: run the sweep's command again to finish it"
-        rows.append(summarize_point(out / "points" / p.name, p) if status == "done" else failed_row(p, status, error))
+        rows.append(summarize_point(out / schema.SWEEP_POINTS / p.name, p) if status == "done" else failed_row(p, status, error))
     return rows
 
 
@@ -290,14 +292,14 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
     :func:`~densesusp.analysis.rheology.steady_window`), the rheometer's columns and the ordered fraction of the
     last frame."""
     from .analysis.bond_order import LayerBondOrder
-    from .analysis.frame import read_frames
     from .analysis.rheology import STRAIN_WINDOW, with_nonbrownian_viscosity
     from .analysis.steady import steady_viscosity
-    from .io.thermo import read_thermo
+    from .rundir import RunDirectory
 
-    cfg = RunConfig.load(point_dir / "config.toml")
-    info = json.loads((point_dir / "run.json").read_text())
-    t = with_nonbrownian_viscosity(read_thermo(point_dir / "thermo.csv"))
+    rd = RunDirectory(point_dir)
+    cfg = rd.config()
+    info = rd.run_info()
+    t = with_nonbrownian_viscosity(rd.thermo())
     strain = t["strain"]
     start_strain = float(info.get("start_strain", 0.0))
     window = window if window is not None else STRAIN_WINDOW
@@ -305,7 +307,7 @@ def summarize_point(point_dir: Path, point: SweepPoint | None = None, window: fl
     stats = sv["stats"]
     nan = {"mean": float("nan"), "sem": float("nan"), "std": float("nan")}
     ordered = float("nan")
-    frames = list(read_frames(point_dir / "trajectory.gsd", -1, None))
+    frames = list(rd.frames(-1, None))
     if frames:
         ordered = LayerBondOrder().compute(frames[-1]).ordered_fraction
     row = {
@@ -417,7 +419,7 @@ def ensemble(rows: list[dict]) -> list[dict]:
     return out
 
 
-def _write_rows(out: Path, stem: str, rows: list[dict]) -> None:
+def _write_rows(out: Path, csv_name: str, json_name: str, rows: list[dict]) -> None:
     import csv
 
     if not rows:
@@ -425,18 +427,18 @@ def _write_rows(out: Path, stem: str, rows: list[dict]) -> None:
     keys = list(rows[0].keys())
     for r in rows[1:]:
         keys += [k for k in r if k not in keys]
-    with open(out / f"{stem}.csv", "w", newline="") as fh:
+    with open(out / csv_name, "w", newline="") as fh:
         w = csv.DictWriter(fh, keys)
         w.writeheader()
         w.writerows(rows)
-    (out / f"{stem}.json").write_text(json.dumps(rows, indent=2, default=float))
+    (out / json_name).write_text(json.dumps(rows, indent=2, default=float))
 
 
 def write_summary(out: Path, rows: list[dict]) -> None:
     """summary.csv and summary.json: one row per run."""
-    _write_rows(out, "summary", rows)
+    _write_rows(out, schema.SUMMARY_CSV, schema.SUMMARY, rows)
 
 
 def write_ensemble(out: Path, rows: list[dict]) -> None:
     """ensemble.csv and ensemble.json: one row per point, mean ± standard error over the seeds."""
-    _write_rows(out, "ensemble", rows)
+    _write_rows(out, schema.ENSEMBLE_CSV, schema.ENSEMBLE, rows)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .. import schema
+
 
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("path", metavar="DIR_OR_GSD", help="run directory holding trajectory.gsd, or a .gsd file")
@@ -58,7 +60,7 @@ def check_args(args):
     path = Path(args.path)
     if not path.exists():
         raise InputError(f"analyze: {str(path)!r} does not exist: give a run directory or a .gsd file")
-    traj = path / "trajectory.gsd" if path.is_dir() else path
+    traj = path / schema.TRAJECTORY if path.is_dir() else path
     if path.is_dir() and not traj.is_file():
         raise InputError(f"analyze: the directory {str(path)!r} holds no trajectory.gsd: give a run directory "
                          "or a .gsd file")

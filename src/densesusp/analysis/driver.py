@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import schema
 from ..errors import InputError
 from .base import TrajectoryAnalysis
 from .bond_order import LayerBondOrder
@@ -195,7 +196,7 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
     terminal, plain lines elsewhere: :class:`densesusp.progress.Progress`); silent by default.
     """
     traj = resolve_trajectory(path)
-    out = Path(out_dir) if out_dir is not None else traj.parent / "analysis"
+    out = Path(out_dir) if out_dir is not None else traj.parent / schema.ANALYSIS
     if out.exists() and not out.is_dir():
         raise InputError(f"analyze: --out {str(out)!r} is a file, not a directory")
     ra = RunAnalysis(layer_tolerance=layer_tolerance, psi_mode=psi_mode, stress_threshold=stress_threshold,
@@ -280,7 +281,7 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
                                                                            local_phi=lp.local_phi)
         summary["time_averaged_stress"] = {"n_frames": tavg.n_frames, "high_stress_fraction": ta.high_fraction,
                                            "quantile_threshold": ta.quantile_threshold}
-    thermo = traj.parent / "thermo.csv"
+    thermo = traj.parent / schema.THERMO
     if thermo.is_file():
         note = thermo_note(traj.parent)
         if note:
@@ -302,6 +303,6 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
         summary["rheometer"] = rheometer_summary(traj.parent, strain_window)
     else:
         summary["notes"].append(f"rheology not computed: no thermo.csv beside {traj.name}")
-    with open(out / "summary.json", "w") as fh:
+    with open(out / schema.SUMMARY, "w") as fh:
         json.dump(_clean(summary), fh, indent=1)
     return summary

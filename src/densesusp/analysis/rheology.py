@@ -101,13 +101,13 @@ STRAIN_WINDOW = 5.0  # the paper's Δγ in steady state
 
 def start_strain_of(run_dir) -> float | None:
     """``start_strain`` of a run directory's run.json (None when there is none)."""
-    import json
+    from ..rundir import RunDirectory
 
-    path = Path(run_dir) / "run.json"
-    if not path.is_file():
+    rd = RunDirectory(run_dir)
+    if not rd.runinfo_path.is_file():
         return None
     try:
-        value = json.loads(path.read_text()).get("start_strain")
+        value = rd.run_info().get("start_strain")
     except (ValueError, OSError):
         return None
     return float(value) if value is not None else None

@@ -214,16 +214,16 @@ def rheometer_summary(run_dir, window: float = STRAIN_WINDOW) -> dict:
     (oscillatory moduli, or the stress-controlled flow point) from ``config.toml``'s ``[shear]``."""
     from pathlib import Path
 
-    from ..config import RunConfig
+    from ..rundir import RunDirectory
 
     run_dir = Path(run_dir)
-    thermo = read_thermo(run_dir / "thermo.csv")
+    rd = RunDirectory(run_dir)
+    thermo = rd.thermo()
     start_strain = start_strain_of(run_dir)
     out = {"normal_stresses": normal_stress_summary(thermo, window, start_strain=start_strain)}
-    cfg_path = run_dir / "config.toml"
-    if not cfg_path.is_file():
+    if not rd.config_path.is_file():
         return out
-    cfg = RunConfig.load(cfg_path)
+    cfg = rd.config()
     sh = cfg.shear
     out["mode"] = sh.mode
     if sh.mode == "oscillatory":

@@ -6,7 +6,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .. import schema
 from ..config import RunConfig
+from ..rundir import RunDirectory
 
 
 def status_rows(config: RunConfig, out: Path) -> list[dict]:
@@ -20,7 +22,7 @@ def status_rows(config: RunConfig, out: Path) -> list[dict]:
     recorded = {}
     try:
         recorded = {r["point"]: (r.get("status", "done"), r.get("error", ""))
-                    for r in json.loads((out / "summary.json").read_text())}
+                    for r in RunDirectory(out).summary()}
     except (OSError, ValueError, KeyError, TypeError):
         pass
     return point_states(out, points, queue() if jobs else None, jobs, recorded)
@@ -43,7 +45,7 @@ def preparation_rows(config: RunConfig, out: Path) -> list[dict]:
             state = "done"
         elif jid in q:
             state = "running" if q[jid][0] == "RUNNING" else "queued"
-        elif (out / "jobs" / f"prepare_{p.prepared}.failed").exists():
+        elif (out / schema.SWEEP_JOBS / f"prepare_{p.prepared}{schema.FAILED_SUFFIX}").exists():
             state = "failed"
         else:
             state = "stopped"

@@ -32,6 +32,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from .. import schema
 from ..config import RunConfig
 from ..errors import DensesuspError
 from ..rundir import RunDirectory
@@ -76,7 +77,7 @@ def queue() -> dict[str, tuple[str, str]] | None:
 
 def job_ids(out: Path) -> dict[str, str]:
     """{point or preparation name: its last job id} from OUT/jobs/*.jobid."""
-    jobs = Path(out) / "jobs"
+    jobs = Path(out) / schema.SWEEP_JOBS
     return {p.stem: p.read_text().strip() for p in jobs.glob("*.jobid")} if jobs.is_dir() else {}
 
 
@@ -90,7 +91,7 @@ def _header(config: RunConfig, name: str, out: Path, requeue: bool, ranks: int =
     c = config.cluster
     tasks = [f"#SBATCH --ntasks={ranks}", "#SBATCH --cpus-per-task=1"] if ranks > 1 else \
         ["#SBATCH --ntasks=1", f"#SBATCH --cpus-per-task={c.cpus}"]
-    lines = ["#!/bin/bash", f"#SBATCH --job-name=ds-{name}", f"#SBATCH --output={out / 'jobs' / name}.out",
+    lines = ["#!/bin/bash", f"#SBATCH --job-name=ds-{name}", f"#SBATCH --output={out / schema.SWEEP_JOBS / name}.out",
              "#SBATCH --open-mode=append", f"#SBATCH --time={c.time_limit}", *tasks,
              "#SBATCH --kill-on-invalid-dep=yes"]
     if c.memory:
@@ -146,21 +147,23 @@ exit $rc
 
 
 def point_script(config: RunConfig, out: Path, p: SweepPoint, start: Path) -> str:
-    d = f"points/{p.name}"
+    d, jobs = f"{schema.SWEEP_POINTS}/{p.name}", schema.SWEEP_JOBS
     # --from only for a new run: a run with a checkpoint resumes from it (as the local executor does)
-    run = (f"{_command(config)} run jobs/{p.name}.toml --out {d} $(test -e {d}/checkpoint.npz || echo --from "
-           f"{shlex.quote(str(start))}) --quiet")
-    body = RUN_BODY.format(failed=f"jobs/{p.name}.failed", log_dir=d, run=run, log=f"{d}/run.log",
+    run = (f"{_command(config)} run {jobs}/{p.name}.toml --out {d} $(test -e {d}/{schema.CHECKPOINT} || echo "
+           f"--from {shlex.quote(str(start))}) --quiet")
+    body = RUN_BODY.format(failed=f"{jobs}/{p.name}{schema.FAILED_SUFFIX}", log_dir=d, run=run,
+                           log=f"{d}/{schema.RUN_LOG}",
                            max_returns=config.cluster.max_returns)
     ranks = p.config.run.ranks if p.config.run.engine == "lammps" else 1
     return "\n".join(_header(config, p.name, out, requeue=True, ranks=ranks)) + "\n" + body
 
 
 def prepare_script(config: RunConfig, out: Path, name: str) -> str:
-    d = f"prepared/{name}"
-    body = (f"rm -f jobs/prepare_{name}.failed\nmkdir -p {d}\n"
-            f"{_command(config)} prepare jobs/prepare_{name}.toml --out {d} --quiet >> {d}/prepare.log 2>&1\n"
-            f"rc=$?\nif [ $rc -ne 0 ]; then echo $rc > jobs/prepare_{name}.failed; fi\nexit $rc\n")
+    d, failed = f"{schema.SWEEP_PREPARED}/{name}", f"{schema.SWEEP_JOBS}/prepare_{name}{schema.FAILED_SUFFIX}"
+    body = (f"rm -f {failed}\nmkdir -p {d}\n"
+            f"{_command(config)} prepare {schema.SWEEP_JOBS}/prepare_{name}.toml --out {d} --quiet >> "
+            f"{d}/{schema.PREPARE_LOG} 2>&1\n"
+            f"rc=$?\nif [ $rc -ne 0 ]; then echo $rc > {failed}; fi\nexit $rc\n")
     return "\n".join(_header(config, f"prepare_{name}", out, requeue=False)) + "\n" + body
 
 
@@ -191,9 +194,9 @@ def submit(config: RunConfig, out_dir: str | Path, log=print) -> dict[str, str]:
 
 
 def _submit_locked(config: RunConfig, out: Path, points: list[SweepPoint], log) -> dict[str, str]:
-    jobs_dir = out / "jobs"
+    jobs_dir = out / schema.SWEEP_JOBS
     jobs_dir.mkdir(exist_ok=True)
-    config.write(out / "sweep.toml")
+    config.write(out / schema.SWEEP_CONFIG)
     known, q = job_ids(out), queue()
     if q is None:
         raise SchedulerError("--executor slurm: squeue does not answer: is this a SLURM login node?")
@@ -218,7 +221,7 @@ def _submit_locked(config: RunConfig, out: Path, points: list[SweepPoint], log) 
         prep_job[p.prepared] = live[key] = jid
         log(f"sweep: preparing {p.prepared}: job {jid}" + (" (already queued)" if key in active else ""))
     for p in points:
-        if finished(out / "points" / p.name):
+        if finished(out / schema.SWEEP_POINTS / p.name):
             continue
         if p.name in active:
             live[p.name] = active[p.name]
@@ -233,7 +236,7 @@ def _submit_locked(config: RunConfig, out: Path, points: list[SweepPoint], log) 
         from ..sweep import collect
 
         collect(config, out)
-        log(f"sweep: every point is finished; summary: {out / 'summary.csv'}")
+        log(f"sweep: every point is finished; summary: {out / schema.SUMMARY_CSV}")
         return live
     ids = list(live.values())
     if "collect" in active:

@@ -16,13 +16,14 @@ scheduler is asked once per call (``squeue``); without one, job states are unkno
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 import numpy as np
 
+from .. import schema
 from ..engines.base import strain_reached
+from ..rundir import RunDirectory
 
 STATES = ("done", "running", "queued", "waiting", "stopped", "held", "failed")
 
@@ -50,8 +51,9 @@ def last_row(thermo: Path) -> dict:
 def finished(point_dir: Path) -> bool:
     """Whether the run directory's checkpoint is at its run's end (a run that only needs no more steps)."""
     try:
-        info = json.loads((point_dir / "run.json").read_text())
-        with np.load(point_dir / "checkpoint.npz") as data:
+        rd = RunDirectory(point_dir)
+        info = rd.run_info()
+        with np.load(rd.checkpoint_path) as data:
             step, strain = int(data["step"]), float(data["strain"])
     except Exception:  # missing or damaged: not finished
         return False
@@ -62,9 +64,10 @@ def finished(point_dir: Path) -> bool:
 
 def progress(point_dir: Path, target: float) -> dict:
     """Strain reached (from the run's start) and the last η_r of a run directory."""
-    row = last_row(point_dir / "thermo.csv")
+    rd = RunDirectory(point_dir)
+    row = last_row(rd.thermo_path)
     try:
-        start = float(json.loads((point_dir / "run.json").read_text()).get("start_strain", 0.0))
+        start = float(rd.run_info().get("start_strain", 0.0))
     except (OSError, ValueError):
         start = 0.0
     reached = row["strain"] - start if "strain" in row else 0.0
@@ -81,7 +84,7 @@ def eta_r_of(row: dict) -> float:
     return 1.0 + row["viscosity"] if "viscosity" in row else float("nan")
 
 
-def last_log_line(point_dir: Path, name: str = "run.log") -> str:
+def last_log_line(point_dir: Path, name: str = schema.RUN_LOG) -> str:
     """The last non-empty line of a point's run.log ("" without one)."""
     try:
         lines = [line.strip() for line in (Path(point_dir) / name).read_text(errors="replace").splitlines()]
@@ -92,7 +95,7 @@ def last_log_line(point_dir: Path, name: str = "run.log") -> str:
 
 def _lock_alive(point_dir: Path) -> bool:
     try:
-        pid = int((point_dir / "run.lock").read_text().strip())
+        pid = int(RunDirectory(point_dir).lock_path.read_text().strip())
         os.kill(pid, 0)
     except (OSError, ValueError):
         return False
@@ -107,10 +110,10 @@ def point_states(out: Path, points, queue: dict[str, tuple[str, str]] | None, jo
     rows, state_of = [], {}
     recorded = recorded or {}
     for p in points:
-        d = out / "points" / p.name
+        d = out / schema.SWEEP_POINTS / p.name
         row = {"point": p.name, **progress(d, p.config.shear.strain), "job_id": jobs.get(p.name, ""), "error": ""}
         job = (queue or {}).get(row["job_id"])
-        failed = out / "jobs" / f"{p.name}.failed"
+        failed = out / schema.SWEEP_JOBS / f"{p.name}{schema.FAILED_SUFFIX}"
         if finished(d):
             state = "done"
         elif job is not None:
@@ -128,9 +131,10 @@ def point_states(out: Path, points, queue: dict[str, tuple[str, str]] | None, jo
             state, row["error"] = "failed", recorded[p.name][1]
         elif p.parent and state_of.get(p.parent) in ("failed", "held"):
             state, row["error"] = "held", f"its parent {p.parent} {state_of[p.parent]}"
-        elif not p.parent and (out / "jobs" / f"prepare_{p.prepared}.failed").exists():
+        elif not p.parent and (out / schema.SWEEP_JOBS / f"prepare_{p.prepared}{schema.FAILED_SUFFIX}").exists():
             state = "held"
-            row["error"] = f"its preparation failed: {last_log_line(out / 'prepared' / p.prepared, 'prepare.log')}"
+            log = last_log_line(out / schema.SWEEP_PREPARED / p.prepared, schema.PREPARE_LOG)
+            row["error"] = f"its preparation failed: {log}"
         elif queue is None and _lock_alive(d):
             state = "running"
         else:

@@ -20,7 +20,7 @@ from ..analysis.pair_correlation import InLayerRDF
 from ..analysis.steinhardt import REFERENCE as STEINHARDT_REFERENCE
 from ..analysis.steinhardt import SteinhardtOrder
 from ..analysis.stress import StressLocalisation
-from ..io.thermo import read_thermo
+from ..rundir import RunDirectory
 from .rheology import legend_outside, plain_log_labels
 
 
@@ -326,7 +326,7 @@ def stress_through_switch(parent_dir: Path, child_dir: Path, out: Path) -> Path:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
     for d, label, color in ((parent_dir, "frictionless", "C0"), (child_dir, "friction on", "C3")):
-        t = read_thermo(d / "thermo.csv")
+        t = RunDirectory(d).thermo()
         sxz = t["sigma_xz"] - t.get("sigma_xz_brownian", 0.0)
         ax.plot(*strain_binned(t["strain"], sxz), color=color, label=label)
     ax.set_xlabel("strain γ")
@@ -420,14 +420,15 @@ def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]],
     for k, (rate, parent, child) in enumerate(sorted(points, key=lambda p: -p[0])):
         color = f"C{k}"
         for run, style, tag in ((parent, "-", ""), (child, "--", ", friction on")):
-            if run is None or not (run / "thermo.csv").exists():
+            rd = RunDirectory(run) if run is not None else None
+            if rd is None or not rd.thermo_path.exists():
                 continue
-            t = with_nonbrownian_viscosity(read_thermo(run / "thermo.csv"))
+            t = with_nonbrownian_viscosity(rd.thermo())
             key = "eta_r_nonbrownian" if "eta_r_nonbrownian" in t else "eta_r"
             s_mid, eta = strain_binned(t["strain"], np.asarray(t[key]))
             ax1.plot(s_mid, np.where(eta > 0, eta, np.nan), style, color=color, lw=1.5, label=f"γ̇ = {rate:g}{tag}",
                      marker="o" if len(s_mid) < 30 else None, ms=3)
-            s, f = ordered_fraction_series(run / "trajectory.gsd")
+            s, f = ordered_fraction_series(rd.trajectory_path)
             if len(s):
                 ax2.plot(s, f, style, marker="o", ms=3, color=color, label=f"γ̇ = {rate:g}{tag}")
     ax1.set_yscale("log")

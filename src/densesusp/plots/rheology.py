@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.thermo import read_thermo
+from ..rundir import RunDirectory
 
 
 def robust_ylim(*series, pad: float = 0.3) -> tuple[float, float]:
@@ -68,7 +68,7 @@ def plot_viscosity_vs_strain(run_dir: str | Path, out: str | Path | None = None,
     import matplotlib.pyplot as plt
 
     run_dir = Path(run_dir)
-    data = read_thermo(run_dir / "thermo.csv")
+    data = RunDirectory(run_dir).thermo()
     strain = data["strain"]
     eta = np.asarray(data["eta_r"], dtype=float)
     window = max(1, len(eta) // 50)
@@ -113,6 +113,4 @@ def plot_viscosity_vs_strain(run_dir: str | Path, out: str | Path | None = None,
 
 
 def _rate(run_dir: Path) -> float:
-    from ..config import RunConfig
-
-    return RunConfig.load(run_dir / "config.toml").shear.rate
+    return RunDirectory(run_dir).config().shear.rate

@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.thermo import read_thermo
 from .rheology import legend_outside, robust_ylim, running_mean
 
 LISSAJOUS_CYCLES = 3
@@ -220,15 +219,15 @@ def rheometer_figures(run_dir: str | Path, out: str | Path, summary: dict | None
     against cycles and the Lissajous loops; under stress control the controlled rate. ``summary``: the run's
     :func:`~densesusp.analysis.rheometer.rheometer_summary` (computed when not given)."""
     from ..analysis.rheometer import rheometer_summary
-    from ..config import RunConfig
+    from ..rundir import RunDirectory
 
     run_dir, out = Path(run_dir), Path(out)
-    thermo = read_thermo(run_dir / "thermo.csv")
+    rd = RunDirectory(run_dir)
+    thermo = rd.thermo()
     figs: dict[str, Path] = {}
     if len(thermo.get("strain", ())) < 2:
         return figs
-    cfg = run_dir / "config.toml"
-    shear = RunConfig.load(cfg).shear if cfg.is_file() else None
+    shear = rd.config().shear if rd.config_path.is_file() else None
     mode = shear.mode if shear is not None else "rate"
     if mode != "rate" and summary is None:
         summary = rheometer_summary(run_dir)

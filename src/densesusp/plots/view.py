@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import schema
 from ..errors import InputError
 
 LABELS = {"psi6": "ψ6", "psi4": "ψ4", "local_phi": "local φ (5 d)", "sigma_xz": "σ_xz (stress × volume)",
@@ -144,4 +145,4 @@ def write_view(run_dir, out=None, frame: int = -1) -> Path:
     f, title = _read(run_dir, frame)
     fields, pairs = frame_fields(f)
     base = run_dir if run_dir.is_dir() else run_dir.parent
-    return write_view_html(Path(out) if out else base / "view.html", f.positions, f.box, fields, pairs, title)
+    return write_view_html(Path(out) if out else base / schema.VIEW, f.positions, f.box, fields, pairs, title)
