@@ -17,7 +17,8 @@ read-only properties that refuse to be read before a compute, and a trajectory d
   LayerBondOrder, ContactNetwork), ours does too: :func:`neighbor_bonds` reads a ``freud.locality.NeighborList``,
   a dict of freud query arguments (``{"num_neighbors": 12}``, ``{"r_max": 1.5}``) or an (Nb, 2) array of pairs.
 - :class:`TrajectoryAnalysis` (after MDAnalysis's ``AnalysisBase``): ``run(trajectory, start, stop, step)`` calls
-  ``_prepare()``, ``_single_frame(frame)`` for each selected frame and ``_conclude()``; ``frames`` holds the indices.
+  ``_prepare()``, ``_single_frame(frame)`` for each selected frame and ``_conclude()``; ``frames`` holds the indices
+  and ``results`` (a :class:`Results`: a dict read by attribute, as MDAnalysis's) what the subclass computed.
 """
 
 from __future__ import annotations
@@ -220,6 +221,15 @@ class Compute:
         """Whether compute() has run."""
         return bool(self.__dict__.get("_called_compute"))
 
+    def _axes(self, ax):
+        """The axes a ``plot(ax)`` draws into: ``ax``, or a new one on a backend-free figure (plots/canvas.py).
+        Reading a result first refuses a plot before compute() (NotComputedError)."""
+        if ax is not None:
+            return ax
+        from ..plots.canvas import subplots
+
+        return subplots(figsize=(6.5, 4), constrained_layout=True)[1]
+
     def __repr__(self) -> str:
         params = [p for p in inspect.signature(type(self).__init__).parameters.values()
                   if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
@@ -227,12 +237,35 @@ class Compute:
         return f"{type(self).__name__}({args})"
 
 
+class Results(dict):
+    """What a :class:`TrajectoryAnalysis` computed (MDAnalysis's ``Results``): a dict whose keys are also
+    attributes (``ana.results.per_frame`` is ``ana.results["per_frame"]``); a missing one is an AttributeError naming
+    the keys there are. A name of a dict method (``values``, ``items``, ...) is refused, as MDAnalysis does: it would
+    read back as the method."""
+
+    def __getattr__(self, name):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(f"results has no {name!r} (it holds {sorted(self) or 'nothing yet: call run()'})") \
+                from None
+
+    def __setattr__(self, name, value):
+        if hasattr(dict, name):
+            raise InputError(f"results.{name} is not allowed: {name!r} is a dict method's name; choose another")
+        self[name] = value
+
+
 class TrajectoryAnalysis:
     """Apply an analysis to frames ``start:stop:step`` of a trajectory (run directory or .gsd file).
 
-    Subclasses implement ``_single_frame(frame)`` and optionally ``_prepare()`` and ``_conclude()``; ``run``
-    returns self. ``frame_index`` is the trajectory index of the frame being analysed, ``frames`` the indices.
+    Subclasses implement ``_single_frame(frame)`` and optionally ``_prepare()`` and ``_conclude()``, and store what
+    they compute in ``self.results`` (a :class:`Results`, emptied by each ``run``); ``run`` returns self.
+    ``frame_index`` is the trajectory index of the frame being analysed, ``frames`` the indices.
     """
+
+    def __init__(self):
+        self.results = Results()
 
     def _prepare(self) -> None:
         pass
@@ -254,6 +287,7 @@ class TrajectoryAnalysis:
         if not self.frames:
             raise InputError(f"{path}: no frames selected ({self.n_frames_total} frames, start={start}, "
                              f"stop={stop}, stride={step})")
+        self.results = Results()
         self._prepare()
         for index, frame in zip(self.frames, read_frames(path, start, stop, step)):
             self.frame_index = index

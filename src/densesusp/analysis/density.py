@@ -85,6 +85,15 @@ class DensityProfile(Compute):
         self.candidate_peaks = np.sort(((peaks + 0.5 + np.clip(shift, -0.5, 0.5)) * dz) % box.lz)
         self._lz = box.lz
 
+    def plot(self, ax=None, offset: float = 0.0, label: str | None = None, **style):
+        """Draw ρ(z) (shifted up by ``offset``) on ``ax`` (new axes when None); returns the axes (freud's style)."""
+        rho = self.rho
+        ax = self._axes(ax)
+        ax.plot(self.z, rho + offset, label=label, **{"lw": 1.2, **style})
+        ax.set_xlabel("z / d (gradient)")
+        ax.set_ylabel("ρ(z) (d⁻³)")
+        return ax
+
     @computed
     def contrast(self) -> float:
         """Layering strength: std(ρ_smoothed) / mean ρ (≈ c_noise when uniform)."""

@@ -161,30 +161,34 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
 
 
 class RunAnalysis(TrajectoryAnalysis):
-    """Every observable of :func:`analyze_frame` over a trajectory: ``per_frame`` (scalars), ``sums`` (profiles),
-    ``last`` ((frame, objects) of the last frame), ``time_averaged`` (σ^i_xz over the frames)."""
+    """Every observable of :func:`analyze_frame` over a trajectory, in ``results``: ``per_frame`` (scalars),
+    ``sums`` (profiles), ``last`` ((frame, objects) of the last frame), ``time_averaged`` (σ^i_xz over the
+    frames)."""
 
     PROFILES = (("rho", "density", "rho"), ("psi6_z", "order", "psi6_z"), ("psi4_z", "order", "psi4_z"),
                 ("gr_xy", "gr_xy", "gr_all"), ("gr3d", "gr3d", "gr"))
 
     def __init__(self, **frame_options):
+        super().__init__()
         self.frame_options = frame_options
 
     def _prepare(self) -> None:
-        self.per_frame, self.sums, self.last = [], {}, None
-        self.time_averaged = TimeAveragedStress()
+        r = self.results
+        r.per_frame, r.sums, r.last = [], {}, None
+        r.time_averaged = TimeAveragedStress()
 
     def _single_frame(self, frame) -> None:
+        r = self.results
         s, objs = analyze_frame(frame, **self.frame_options)
-        self.per_frame.append(s)
-        self.time_averaged.accumulate(frame)
+        r.per_frame.append(s)
+        r.time_averaged.accumulate(frame)
         for key, name, attr in self.PROFILES:
             val = getattr(objs[name], attr)
-            if key in self.sums and self.sums[key].shape == val.shape:
-                self.sums[key] += val
+            if key in r.sums and r.sums[key].shape == val.shape:
+                r.sums[key] += val
             else:
-                self.sums[key] = val.astype(float).copy()
-        self.last = (frame, objs)
+                r.sums[key] = val.astype(float).copy()
+        r.last = (frame, objs)
 
 
 def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride: int = 1, progress: bool = False,
@@ -209,7 +213,7 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
             from ..progress import Progress
 
             bar = Progress(len(ra.frames), 0, True, "analyze", "frame")
-        bar.update(len(ra.per_frame))
+        bar.update(len(ra.results.per_frame))
 
     try:
         ra.run(traj, start, stop, stride, progress=tick if progress else None)
@@ -217,9 +221,10 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
         if bar is not None:
             bar.close()
     out.mkdir(parents=True, exist_ok=True)  # after the frames were read: a trajectory refused leaves nothing behind
-    indices, n_total, per_frame, sums, tavg = ra.frames, ra.n_frames_total, ra.per_frame, ra.sums, ra.time_averaged
+    res = ra.results
+    indices, n_total, per_frame, sums, tavg = ra.frames, ra.n_frames_total, res.per_frame, res.sums, res.time_averaged
     nf = len(per_frame)
-    frame, objs = ra.last
+    frame, objs = res.last
     # ------------------------------------------------------------ particles.npz
     o, st, lp = objs["order"], objs.get("steinhardt"), objs["local_phi"]
     arrays = dict(positions=frame.positions, psi6=o.psi6, psi4=o.psi4, psi6_coarse=o.psi6_coarse,

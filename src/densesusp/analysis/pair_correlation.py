@@ -52,6 +52,19 @@ class InLayerRDF(Compute):
         self.slice_half_width = float(slice_half_width)
         self.chunk = int(chunk)
 
+    def plot(self, ax=None, slices: int = 4, spacing: float = 2.0):
+        """Draw g(r_xy) of ``slices`` heights (each shifted up by ``spacing``) and of all slices (shifted down by
+        ``spacing``) on ``ax`` (new axes when None); returns the axes."""
+        gr, z = self.gr, self.z
+        ax = self._axes(ax)
+        picks = np.linspace(0, len(z) - 1, min(slices, len(z))).astype(int)
+        for k, idx in enumerate(picks):
+            ax.plot(self.r, np.asarray(gr[idx]) + spacing * k, label=f"z = {z[idx]:.1f} (offset {spacing * k:g})")
+        ax.plot(self.r, np.asarray(self.gr_all) - spacing, color="k", lw=1, label=f"all slices (offset −{spacing:g})")
+        ax.set_xlabel("r_xy / d")
+        ax.set_ylabel("g(r_xy, z)")
+        return ax
+
     def _compute(self, frame) -> None:
         box = frame.box
         n = frame.n
@@ -123,6 +136,16 @@ class RDF3D(Compute):
         """The largest r_max freud accepts for ``box`` (a LeesEdwardsBox): just below half the shortest
         distance between opposite faces of the tilted box."""
         return 0.4999 * min(box.lx, box.ly, box.lz) / float(np.sqrt(1 + box.tilt_factor**2))
+
+    def plot(self, ax=None):
+        """Draw g(r) and the ideal-gas line g = 1 on ``ax`` (new axes when None); returns the axes."""
+        gr = self.gr
+        ax = self._axes(ax)
+        ax.plot(self.r, gr, color="C0", lw=1.3)
+        ax.axhline(1.0, color="k", lw=0.5)
+        ax.set_xlabel("r / d")
+        ax.set_ylabel("g(r)")
+        return ax
 
     def _compute(self, frame, neighbors=None) -> None:
         import freud

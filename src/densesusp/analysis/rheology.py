@@ -199,9 +199,11 @@ class Rheology(Compute):
     window_width = Result("The window's strain width Δγ used: min(window, a third of the run's strain).")
     stats = Result("{column: {mean, std, sem, n}} over the window.")
 
-    def compute(self, thermo) -> "Rheology":
-        """From a dict of arrays (``read_thermo``) or a path to thermo.csv (a thermo table, not a frame)."""
-        return self._guarded(self._compute, thermo)
+    def compute(self, system, **kwargs) -> "Rheology":
+        """The base signature, ``system`` a thermo table instead of a frame: a dict of arrays (``read_thermo``)
+        or a path to thermo.csv; a keyword ``_compute`` does not take is refused as by the base."""
+        self._check_keywords(kwargs)
+        return self._guarded(self._compute, system, **kwargs)
 
     def _compute(self, thermo) -> None:
         start_strain = self.start_strain

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .base import Compute, Result, computed, freud_neighbors
 
 #: reference values (perfect lattices; fcc, hcp with their 12 nearest neighbours; bcc with its first shell of
@@ -54,6 +55,22 @@ class SteinhardtOrder(Compute):
         q = np.asarray(st.ql, dtype=np.float64)
         self.q4, self.q6 = q[:, 0].copy(), q[:, 1].copy()
         self.w4hat, self.w6hat = w[:, 0].copy(), w[:, 1].copy()
+
+    def plot(self, ax=None, pair: str = "q", bins: int = 60):
+        """Draw the 2D histogram of q4–q6 (``pair="q"``) or ŵ4–ŵ6 (``pair="w"``) with the fcc, hcp and bcc
+        values of :data:`REFERENCE` marked, on ``ax`` (new axes when None); returns the axes."""
+        if pair not in ("q", "w"):
+            raise InputError(f"SteinhardtOrder.plot: pair = {pair!r} is not allowed: 'q' (q4–q6) or 'w' (ŵ4–ŵ6)")
+        keys = ("q4", "q6") if pair == "q" else ("w4hat", "w6hat")
+        x, y = getattr(self, keys[0]), getattr(self, keys[1])
+        ax = self._axes(ax)
+        ax.hist2d(x, y, bins=bins, cmap="Greys")
+        for k, (name, ref) in enumerate(REFERENCE.items()):
+            if all(key in ref for key in ("q4", "q6", "w4hat", "w6hat")):
+                ax.plot(ref[keys[0]], ref[keys[1]], "o", color=f"C{k}", label=name)
+        ax.set_xlabel("q4" if pair == "q" else "ŵ4")
+        ax.set_ylabel("q6" if pair == "q" else "ŵ6")
+        return ax
 
     @computed
     def mean_q6(self) -> float:

@@ -105,6 +105,28 @@ class StructureFactor(Compute):
         """Largest S divided by N: ≈ 0 for a liquid (S ~ 1), → 1 for a perfect crystal that fits the box."""
         return self.peak / self.n_points
 
+    def plot(self, ax=None, bins: int = 40):
+        """Draw S at every wave vector against |k|, the means of ``bins`` shells between k_min and k_max and the
+        largest peak, on a log axis (``ax``, or new axes when None); returns the axes."""
+        S = self.S
+        ax = self._axes(ax)
+        kk = np.linalg.norm(self.k, axis=1)
+        ax.plot(kk, S, ".", ms=2, color="0.6", label="each k of the box")
+        edges = np.linspace(self.k_min, self.k_max, bins + 1)
+        idx = np.digitize(kk, edges) - 1
+        ok = (idx >= 0) & (idx < bins)
+        cnt = np.bincount(idx[ok], minlength=bins)
+        mean = np.bincount(idx[ok], weights=S[ok], minlength=bins) / np.maximum(cnt, 1)
+        ax.plot(0.5 * (edges[1:] + edges[:-1])[cnt > 0], mean[cnt > 0], color="C0", lw=1.5, label="shell mean")
+        top = self.peaks(1)[0] if len(S) else None
+        if top:  # marked on the peak, named in the legend (a text beside it would cover other points)
+            ax.plot([top["k"]], [top["S"]], "v", color="C3", ms=7,
+                    label=f"largest: n = {top['n']}, S = {top['S']:.3g}")
+        ax.set_yscale("log")
+        ax.set_xlabel("|k| d")
+        ax.set_ylabel("S(k)")
+        return ax
+
     def peaks(self, count: int = 6) -> list[dict]:
         """The ``count`` largest: index n, |k|, the unit normal of the planes and S."""
         out = []

@@ -1,6 +1,9 @@
-"""The paper's figures, each a function that takes data and writes one PNG (matplotlib, Agg backend).
+"""The paper's figures, each a function that takes data and writes one PNG (matplotlib's object-oriented API: no
+backend is chosen, :mod:`.canvas`).
 
-Run-level figures read a run directory (thermo.csv, trajectory.gsd frames); sweep-level figures read the sweep
+The figures of one analysis take its computed object (``inlayer_gr(InLayerRDF(...).compute(frame), out)``), which
+draws itself with its ``plot(ax)``; given a Frame instead, they compute it with the figure's parameters. Run-level
+figures read a run directory (thermo.csv, trajectory.gsd frames); sweep-level figures read the sweep
 summary rows. Every function returns the path it wrote, or None when the data do not support the figure; with
 ``out=None`` it returns the open matplotlib Figure instead (what the tests compare with the data).
 Viscosities are plotted as η_r = η/η0 = 1 + σ_xz/(η0 γ̇) everywhere (run and sweep figures alike).
@@ -12,33 +15,33 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.base import Compute
 from ..analysis.bond_order import LayerBondOrder
 from ..analysis.density import DensityProfile
 from ..analysis.domains import LayerDomains
 from ..analysis.local_density import LocalVolumeFraction, histogram_modes, local_phi_radius
 from ..analysis.pair_correlation import InLayerRDF
-from ..analysis.steinhardt import REFERENCE as STEINHARDT_REFERENCE
 from ..analysis.steinhardt import SteinhardtOrder
 from ..analysis.stress import StressLocalisation
 from ..rundir import RunDirectory
+from .canvas import save, subplots
 from .rheology import legend_outside, plain_log_labels
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _save(fig, path: Path | None):
-    if path is None:
-        return fig
-    fig.savefig(path, dpi=110)
-    _plt().close(fig)
-    return path
+    return save(fig, path, dpi=110)
+
+
+def _computed(obj, make):
+    """An analysis as given when it is computed, else ``make().compute(obj)`` (a Frame); and the frame's strain
+    (None for a computed object: the title then leaves the strain out)."""
+    if isinstance(obj, Compute):
+        return obj, None
+    return make().compute(obj), obj.strain
+
+
+def _at(strain) -> str:
+    return f", γ = {strain:.2f}" if strain is not None else ""
 
 
 def profile_offset(frames_rho) -> float:
@@ -49,14 +52,14 @@ def profile_offset(frames_rho) -> float:
 def density_profiles(frames, out: Path | None, clock=None, clock_name: str = "t/T") -> Path:
     """ρ(z) at several strains, each curve shifted up by k × offset (shear-induced layering: peaks ≈ 0.9 d apart);
     ``clock``: the frames' values on another axis (an oscillation's cycles), named ``clock_name`` in the labels."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(8.5, 4.5), constrained_layout=True)
-    profiles = [DensityProfile(bin_width=0.1).compute(f) for f in frames]
+    fig, ax = subplots(figsize=(8.5, 4.5), constrained_layout=True)
+    profiles = [f if isinstance(f, Compute) else DensityProfile(bin_width=0.1).compute(f) for f in frames]
     offset = profile_offset([d.rho for d in profiles])
     for k, (f, d) in enumerate(zip(frames, profiles)):
         layers = f"{d.n_layers} layers" if d.layered else "not layered"
-        when = f"γ = {f.strain:.2f}" if clock is None else f"{clock_name} = {clock[k]:.2f}"
-        ax.plot(d.z, d.rho + offset * k, label=f"{when} (+{offset * k:.2f}; {layers})", lw=1.2)
+        when = f"{clock_name} = {clock[k]:.2f}" if clock is not None else (
+            f"γ = {f.strain:.2f}" if not isinstance(f, Compute) else f"profile {k}")
+        d.plot(ax, offset * k, label=f"{when} (+{offset * k:.2f}; {layers})")
     ax.set_xlabel("z / d (gradient)")
     ax.set_ylabel(f"ρ(z) (d⁻³), curves offset by {offset:.2f}")
     ax.set_title("density profile along the gradient")
@@ -65,17 +68,11 @@ def density_profiles(frames, out: Path | None, clock=None, clock_name: str = "t/
 
 
 def inlayer_gr(frame, out: Path) -> Path:
-    """g(r_xy) within layers at several heights z (slice width 2 d)."""
-    plt = _plt()
-    g = InLayerRDF(r_max=min(5.0, 0.49 * min(frame.box.lx, frame.box.ly))).compute(frame)
-    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
-    picks = np.linspace(0, len(g.z) - 1, min(4, len(g.z))).astype(int)
-    for k, idx in enumerate(picks):
-        ax.plot(g.r, np.asarray(g.gr[idx]) + 2.0 * k, label=f"z = {g.z[idx]:.1f} (offset {2 * k})")
-    ax.plot(g.r, np.asarray(g.gr_all) - 2.0, color="k", lw=1, label="all slices (offset −2)")
-    ax.set_xlabel("r_xy / d")
-    ax.set_ylabel("g(r_xy, z)")
-    ax.set_title(f"in-layer pair correlation, γ = {frame.strain:.2f}")
+    """g(r_xy) within layers at several heights z (slice width 2 d): a computed InLayerRDF, or a frame."""
+    g, strain = _computed(frame, lambda: InLayerRDF(r_max=min(5.0, 0.49 * min(frame.box.lx, frame.box.ly))))
+    fig, ax = subplots(figsize=(6.5, 4), constrained_layout=True)
+    g.plot(ax)
+    ax.set_title(f"in-layer pair correlation{_at(strain)}")
     legend_outside(ax, fontsize=7)
     return _save(fig, out)
 
@@ -94,7 +91,6 @@ def psi6_vs_strain(frames, out: Path | None, clock=None, clock_label: str = "str
     drawn over the cell [midpoint to γ_{k−1}, midpoint to γ_{k+1}], so each strain sits at its cell's centre.
     ``clock``: the frames' values on another increasing axis (the cycles of an oscillation, whose strain goes back
     and forth), labelled ``clock_label``."""
-    plt = _plt()
     rows, strains, z = [], [], None
     for f in frames:
         o = LayerBondOrder().compute(f)
@@ -105,7 +101,7 @@ def psi6_vs_strain(frames, out: Path | None, clock=None, clock_label: str = "str
         strains = [float(v) for v in clock]
     width = min(len(r) for r in rows)
     data = np.array([r[:width] for r in rows])
-    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+    fig, ax = subplots(figsize=(6.5, 4), constrained_layout=True)
     im = ax.pcolormesh(cell_edges(z[:width]), cell_edges(strains), data, vmin=0, vmax=1, cmap="viridis",
                        shading="flat")
     fig.colorbar(im, ax=ax, label="ψ6(z)")
@@ -143,7 +139,6 @@ def layer_snapshots(frame, out: Path | None) -> Path:
     drawn to scale (discs of diameter d)."""
     from matplotlib.colors import ListedColormap
 
-    plt = _plt()
     o = LayerBondOrder().compute(frame)
     dom = LayerDomains().compute(frame, order=o)
     sel, z0 = _densest_layer(frame)
@@ -151,7 +146,7 @@ def layer_snapshots(frame, out: Path | None) -> Path:
     box = frame.box
     kind = np.where(dom.labels["hex"][sel] >= 0, 1.0, np.where(dom.labels["square"][sel] >= 0, 2.0, 0.0))
     n_hex, n_sq = (len(np.unique(dom.labels[k][sel][dom.labels[k][sel] >= 0])) for k in ("hex", "square"))
-    fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
+    fig, axes = subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
     layer = f", layer |z − {z0:.1f}| < 0.45 d"
     # (axis, values, name, where, colour map, upper limit, colour-bar ticks and labels: None for a continuous bar)
     panels = ((axes[0], o.psi6[sel], "ψ6", layer, "coolwarm", 1.0, None),
@@ -178,11 +173,10 @@ def layer_snapshots(frame, out: Path | None) -> Path:
 def local_phi_snapshot(frame, out: Path) -> Path:
     """A slab through the box (x–z, |y − Ly/2| < 1) coloured by the local volume fraction within
     :func:`~densesusp.analysis.local_density.local_phi_radius` (5 d, less in a small box)."""
-    plt = _plt()
     radius = local_phi_radius(frame.box)
     lp = LocalVolumeFraction(radius).compute(frame)
     sel = np.abs(frame.positions[:, 1] - 0.5 * frame.box.ly) < 1.0
-    fig, ax = plt.subplots(figsize=(6.5, 5.5), constrained_layout=True)
+    fig, ax = subplots(figsize=(6.5, 5.5), constrained_layout=True)
     values = lp.local_phi[sel]
     sc = _discs(ax, frame.positions[sel][:, [0, 2]], values, "magma", float(values.min()), float(values.max()))
     fig.colorbar(sc, ax=ax, label=f"local φ (r = {radius:g} d)")
@@ -196,46 +190,29 @@ def local_phi_snapshot(frame, out: Path) -> Path:
 
 
 def pair_correlation_3d(frame, out: Path | None) -> Path:
-    """The 3D g(r) of a frame (freud on the sheared box): liquid peaks near 1 d, 2 d; crystal split peaks."""
+    """The 3D g(r) (freud on the sheared box) of a computed RDF3D or a frame: liquid peaks near 1 d, 2 d; crystal
+    split peaks."""
     from ..analysis.pair_correlation import RDF3D
 
-    plt = _plt()
-    half = 0.5 * min(frame.box.lx, frame.box.ly, frame.box.lz)
-    g = RDF3D(r_max=min(5.0, 0.9 * half), clamp=True).compute(frame)
-    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
-    ax.plot(g.r, g.gr, color="C0", lw=1.3)
-    ax.axhline(1.0, color="k", lw=0.5)
-    ax.set_xlabel("r / d")
-    ax.set_ylabel("g(r)")
-    ax.set_title(f"3D pair correlation, γ = {frame.strain:.2f}")
+    g, strain = _computed(frame, lambda: RDF3D(r_max=min(5.0, 0.9 * (0.5 * min(frame.box.lx, frame.box.ly,
+                                                                                frame.box.lz))), clamp=True))
+    fig, ax = subplots(figsize=(6.5, 4), constrained_layout=True)
+    g.plot(ax)
+    ax.set_title(f"3D pair correlation{_at(strain)}")
     return _save(fig, out)
 
 
 def structure_factor(frame, out: Path | None, k_min: float = 2.0, k_max: float = 12.0) -> Path | None:
     """S(k) at the wave vectors of the sheared box's reciprocal lattice, against |k|, with the bin means; Bragg
-    peaks of a crystal stand out by a factor ~N."""
+    peaks of a crystal stand out by a factor ~N. A computed StructureFactor, or a frame (None above N = 20000)."""
     from ..analysis.structure_factor import StructureFactor
 
-    if frame.n > 20000:  # the direct sum costs N × M
+    if not isinstance(frame, Compute) and frame.n > 20000:  # the direct sum costs N × M
         return None
-    plt = _plt()
-    sf = StructureFactor(k_min=k_min, k_max=k_max).compute(frame)
-    kk = np.linalg.norm(sf.k, axis=1)
-    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
-    ax.plot(kk, sf.S, ".", ms=2, color="0.6", label="each k of the box")
-    edges = np.linspace(k_min, k_max, 41)
-    idx = np.digitize(kk, edges) - 1
-    ok = (idx >= 0) & (idx < len(edges) - 1)
-    cnt = np.bincount(idx[ok], minlength=len(edges) - 1)
-    mean = np.bincount(idx[ok], weights=sf.S[ok], minlength=len(edges) - 1) / np.maximum(cnt, 1)
-    ax.plot(0.5 * (edges[1:] + edges[:-1])[cnt > 0], mean[cnt > 0], color="C0", lw=1.5, label="shell mean")
-    top = sf.peaks(1)[0] if len(sf.S) else None
-    if top:  # marked on the peak, named in the legend (a text beside it would cover other points)
-        ax.plot([top["k"]], [top["S"]], "v", color="C3", ms=7, label=f"largest: n = {top['n']}, S = {top['S']:.3g}")
-    ax.set_yscale("log")
-    ax.set_xlabel("|k| d")
-    ax.set_ylabel("S(k)")
-    ax.set_title(f"structure factor, γ = {frame.strain:.2f} (crystallinity S_max/N = {sf.crystallinity:.2f})")
+    sf, strain = _computed(frame, lambda: StructureFactor(k_min=k_min, k_max=k_max))
+    fig, ax = subplots(figsize=(6.5, 4), constrained_layout=True)
+    sf.plot(ax)
+    ax.set_title(f"structure factor{_at(strain)} (crystallinity S_max/N = {sf.crystallinity:.2f})")
     legend_outside(ax)
     return _save(fig, out)
 
@@ -244,12 +221,11 @@ def stress_localisation(frame, out: Path) -> Path | None:
     """φ_l histogram of all vs high-stress particles, and the σ^i_xz distribution."""
     if frame.stress is None:
         return None
-    plt = _plt()
     radius = local_phi_radius(frame.box)
     lp = LocalVolumeFraction(radius).compute(frame)
     st = StressLocalisation().compute(frame, local_phi=lp.local_phi)
     high = st.high_stress if st.high_stress.any() else st.sigma_xz >= st.quantile_threshold
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    fig, (a1, a2) = subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     bins = np.linspace(lp.local_phi.min(), lp.local_phi.max(), 30)
     a1.hist(lp.local_phi, bins=bins, density=True, alpha=0.6, label="all")
     a1.hist(lp.local_phi[high], bins=bins, density=True, alpha=0.6, label=f"high stress ({high.mean():.1%})")
@@ -272,21 +248,12 @@ def stress_localisation(frame, out: Path) -> Path | None:
 
 
 def steinhardt_maps(frame, out: Path) -> Path:
-    """q4–q6 and ŵ4–ŵ6 distributions with the fcc, hcp and bcc values marked."""
-    plt = _plt()
-    s = SteinhardtOrder().compute(frame)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
-    a1.hist2d(s.q4, s.q6, bins=60, cmap="Greys")
-    a2.hist2d(s.w4hat, s.w6hat, bins=60, cmap="Greys")
-    for k, (name, ref) in enumerate(STEINHARDT_REFERENCE.items()):
-        if not all(key in ref for key in ("q4", "q6", "w4hat", "w6hat")):
-            continue
-        a1.plot(ref["q4"], ref["q6"], "o", color=f"C{k}", label=name)
-        a2.plot(ref["w4hat"], ref["w6hat"], "o", color=f"C{k}", label=name)
-    a1.set_xlabel("q4")
-    a1.set_ylabel("q6")
-    a2.set_xlabel("ŵ4")
-    a2.set_ylabel("ŵ6")
+    """q4–q6 and ŵ4–ŵ6 distributions with the fcc, hcp and bcc values marked (a computed SteinhardtOrder, or a
+    frame)."""
+    s, _ = _computed(frame, SteinhardtOrder)
+    fig, (a1, a2) = subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    s.plot(a1, "q")
+    s.plot(a2, "w")
     legend_outside(a1)
     a1.set_title("Steinhardt q4–q6 (12 nearest neighbours)")
     a2.set_title("Steinhardt ŵ4–ŵ6 (12 nearest neighbours)")
@@ -297,14 +264,13 @@ def contact_network(frame, out: Path) -> Path | None:
     """Contacts between high-stress particles in a slab (friction runs), x–z view."""
     if frame.contacts is None or len(frame.contacts) == 0:
         return None
-    plt = _plt()
     pairs = np.asarray(frame.contacts)
     pos = frame.positions
     high = None
     if frame.stress is not None:
         st = StressLocalisation().compute(frame)
         high = st.sigma_xz >= st.quantile_threshold if not st.high_stress.any() else st.high_stress
-    fig, ax = plt.subplots(figsize=(6.5, 6), constrained_layout=True)
+    fig, ax = subplots(figsize=(6.5, 6), constrained_layout=True)
     box = frame.box
     for i, j in pairs:
         if high is not None and not (high[i] and high[j]):
@@ -323,8 +289,7 @@ def contact_network(frame, out: Path) -> Path | None:
 def stress_through_switch(parent_dir: Path, child_dir: Path, out: Path) -> Path:
     """Shear stress against strain through the switch from frictionless to frictional contacts (strain-bin means,
     the zero-mean Brownian virial left out)."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+    fig, ax = subplots(figsize=(6.5, 4), constrained_layout=True)
     for d, label, color in ((parent_dir, "frictionless", "C0"), (child_dir, "friction on", "C3")):
         t = RunDirectory(d).thermo()
         sxz = t["sigma_xz"] - t.get("sigma_xz_brownian", 0.0)
@@ -340,8 +305,7 @@ def viscosity_vs_peclet(ensemble: list[dict], out: Path | None) -> Path:
     """The paper's Fig. 1a: η_r against Pe (log axes) with error bars from the replicas (standard error of the mean
     over seeds; one seed: the run's block standard error), and the ordered fraction on the right axis. One series
     per combination of the other axes (friction, φ, any ``sweep.axes`` key); ``ensemble`` rows from sweep.ensemble."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 5.6), constrained_layout=True)
+    fig, ax = subplots(figsize=(7, 5.6), constrained_layout=True)
     ax2 = ax.twinx()
     series: dict[str, list[dict]] = {}
     for r in ensemble:
@@ -412,10 +376,9 @@ def viscosity_and_order_vs_strain(points: list[tuple[float, Path, Path | None]],
     """The paper's Fig. 1b and 5a with the ordering behind them: for each rate (``(rate, frictionless run,
     frictional continuation or None)``) η against strain, solid frictionless, dashed after the friction switch
     (log scale), and below the ordered fraction (ψ6 > 0.6) of the trajectory frames."""
-    plt = _plt()
     from ..analysis.rheology import with_nonbrownian_viscosity
 
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True, constrained_layout=True,
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(7.5, 6.5), sharex=True, constrained_layout=True,
                                    gridspec_kw={"height_ratios": [3, 2]})
     for k, (rate, parent, child) in enumerate(sorted(points, key=lambda p: -p[0])):
         color = f"C{k}"

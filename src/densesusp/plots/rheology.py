@@ -62,10 +62,7 @@ def running_mean(x: np.ndarray, window: int) -> np.ndarray:
 def plot_viscosity_vs_strain(run_dir: str | Path, out: str | Path | None = None, *, return_figure: bool = False):
     """η_r = 1 + σ_xz/(η0 γ̇) against strain (instantaneous and running mean) and its split by force; returns the
     PNG path (or the open Figure with ``return_figure``)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .canvas import save, subplots
 
     run_dir = Path(run_dir)
     data = RunDirectory(run_dir).thermo()
@@ -73,7 +70,7 @@ def plot_viscosity_vs_strain(run_dir: str | Path, out: str | Path | None = None,
     eta = np.asarray(data["eta_r"], dtype=float)
     window = max(1, len(eta) // 50)
     rate = data["rate"] if "rate" in data else _rate(run_dir)  # the controlled or oscillating rate, row by row
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    fig, (ax1, ax2) = subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
     smooth = running_mean(eta, window)
     lo, hi = robust_ylim(smooth)
     clipped = np.isfinite(eta) & ((eta < lo) | (eta > hi))
@@ -106,10 +103,7 @@ def plot_viscosity_vs_strain(run_dir: str | Path, out: str | Path | None = None,
         ax2.text(0.5, 0.5, "no split by force in thermo.csv", transform=ax2.transAxes, ha="center", color="0.4")
     if return_figure:
         return fig
-    out = Path(out) if out else run_dir / "viscosity_vs_strain.png"
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save(fig, Path(out) if out else run_dir / "viscosity_vs_strain.png", dpi=120)
 
 
 def _rate(run_dir: Path) -> float:

@@ -21,27 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .canvas import save, subplots
 from .rheology import legend_outside, robust_ylim, running_mean
 
 LISSAJOUS_CYCLES = 3
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _save(fig, out):
-    if out is None:
-        return fig
-    out = Path(out)
-    fig.savefig(out, dpi=120)
-    _pyplot().close(fig)
-    return out
+    return fig if out is None else save(fig, Path(out), dpi=120)
 
 
 def _rate(thermo) -> np.ndarray:
@@ -64,7 +51,6 @@ def lissajous(thermo: dict, frequency: float, out: str | Path | None, cycles: in
     Figure for ``out=None``)."""
     from matplotlib.ticker import MaxNLocator
 
-    plt = _pyplot()
     t = np.asarray(thermo["time"], dtype=float)
     sigma = np.asarray(thermo["sigma_xz"], dtype=float)
     strain = np.asarray(thermo["strain"], dtype=float)
@@ -72,7 +58,7 @@ def lissajous(thermo: dict, frequency: float, out: str | Path | None, cycles: in
     period = 2.0 * math.pi / frequency
     sel = t > t[-1] - cycles * period
     fit = first_harmonic_fit(moduli, strain[sel], rate[sel]) if moduli and "G1_loss" in moduli else None
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.4), constrained_layout=True)
+    fig, (ax1, ax2) = subplots(1, 2, figsize=(10.5, 4.4), constrained_layout=True)
     phase = ((t[sel] - t[sel][0]) / period)
     for ax, x, label in ((ax1, strain[sel] - strain[sel].mean(), "strain γ − ⟨γ⟩"),
                          (ax2, rate[sel], "shear rate γ̇ (1/τ)")):
@@ -97,14 +83,13 @@ def oscillation_series(thermo: dict, frequency: float, out: str | Path | None, m
     ``out=None``)."""
     from ..analysis.rheometer import cycles_elapsed
 
-    plt = _pyplot()
     t = np.asarray(thermo["time"], dtype=float)
     cyc = cycles_elapsed(t, frequency)
     strain = np.asarray(thermo["strain"], dtype=float)
     sigma = np.asarray(thermo["sigma_xz"], dtype=float)
     rate = _rate(thermo)
     have = bool(moduli) and "G1_loss" in moduli
-    fig, axes = plt.subplots(3 if have else 2, 1, figsize=(9, 8.4 if have else 5.8), sharex=True,
+    fig, axes = subplots(3 if have else 2, 1, figsize=(9, 8.4 if have else 5.8), sharex=True,
                              constrained_layout=True)
     ax1, ax2 = axes[0], axes[1]
     ax1.plot(cyc, strain, color="C0", label="strain γ")
@@ -146,12 +131,11 @@ def oscillation_series(thermo: dict, frequency: float, out: str | Path | None, m
 def controlled_rate(thermo: dict, summary: dict, out: str | Path | None):
     """The controlled rate against strain with ⟨γ̇⟩ ± s.e. over the analysed window, and σ_xz against the held σ*
     (``summary``: :func:`~densesusp.analysis.rheometer.stress_control_summary`); the PNG (Figure for None)."""
-    plt = _pyplot()
     strain = np.asarray(thermo["strain"], dtype=float)
     rate = _rate(thermo)
     sigma = np.asarray(thermo["sigma_xz"], dtype=float)
     window = max(1, len(strain) // 50)
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True, constrained_layout=True)
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(9, 6.4), sharex=True, constrained_layout=True)
     r_smooth = running_mean(rate, window)
     ax1.plot(strain, rate, color="0.75", lw=0.6, label="γ̇ of each sample")
     ax1.plot(strain, r_smooth, color="C0", lw=1.8, label=f"running mean ({window} samples)")
@@ -179,14 +163,13 @@ def normal_stresses(thermo: dict, out: str | Path | None, frequency: float | Non
     1/50 of the run; returns the PNG (the Figure for ``out=None``)."""
     from ..analysis.rheometer import cycles_elapsed, with_normal_stresses
 
-    plt = _pyplot()
     data = with_normal_stresses(thermo)
     if frequency:
         x, xlabel = cycles_elapsed(data["time"], frequency), "cycles (t − t0)/T"
     else:
         x, xlabel = np.asarray(data["strain"], dtype=float), "strain γ"
     window = max(1, len(x) // 50)
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
+    fig, (ax1, ax2) = subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
     curves = []
     for k, (name, label) in enumerate((("N1", "N1 = σ_xx − σ_zz"), ("N2", "N2 = σ_zz − σ_yy"),
                                        ("sigma_xz", "σ_xz"))):
