@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InputError
+
 
 def wrap_shift(strain: float, lx: float, lz: float) -> float:
     """The Lees–Edwards x-shift ``γ Lz`` wrapped into ``[−Lx/2, Lx/2)``."""
@@ -80,18 +82,18 @@ class LeesEdwardsBox:
         """
         lx, ly, lz, xy, xz, yz = (float(b) for b in box)
         if min(lx, ly, lz) <= 0 or not np.all(np.isfinite([lx, ly, lz, xz])):
-            raise ValueError(f"box: lengths must be positive and finite, got {lx}, {ly}, {lz} (xz={xz})")
+            raise InputError(f"box: lengths {lx}, {ly}, {lz} (xz = {xz}) are not allowed: positive and finite")
         if xy != 0.0 or yz != 0.0:
-            raise ValueError(f"box: only an xz tilt is supported (simple shear), got xy={xy}, yz={yz}")
+            raise InputError(f"box: xy = {xy}, yz = {yz} is not allowed: only an xz tilt is supported (simple "
+                             "shear); give a box with xy = yz = 0")
         if strain is None:
             strain = xz
         out = cls(lx, ly, lz, float(strain))
         period = lx / lz
         off = (out.tilt_factor - xz) / period
         if abs(off - round(off)) * period > 1e-6 * max(1.0, period):
-            raise ValueError(
-                f"box: stored strain {strain} implies tilt factor {out.tilt_factor:.8g}, file has xz={xz:.8g}"
-            )
+            raise InputError(f"box: the stored strain {strain} implies tilt factor {out.tilt_factor:.8g}, the file "
+                             f"has xz = {xz:.8g}: a damaged or edited frame (give strain and tilt that agree)")
         return out
 
     def gsd_box(self) -> list[float]:

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 
-from .errors import ConfigError
+from .errors import ConfigError, InputError
 from .registry import adapts_timestep, integrator_capabilities
 
 JAM_RATE = 1e-5  # 1/τ, Pe ≈ 2.4e-5: a thousand times below the paper's slowest rate (0.01)
@@ -125,8 +125,8 @@ class StressControl(RateControl):
 
     def __init__(self, stress: float, rate: float, response_time: float = 0.05, every: int = 1):
         if not stress > 0 or not rate > 0 or not response_time > 0 or every < 1:
-            raise ValueError(f"StressControl: needs stress > 0, rate > 0, response_time > 0, every >= 1; got "
-                             f"{stress}, {rate}, {response_time}, {every}")
+            raise InputError(f"StressControl: stress = {stress}, rate = {rate}, response_time = {response_time}, "
+                             f"every = {every} is not allowed: stress > 0, rate > 0, response_time > 0, every >= 1")
         super().__init__(rate)
         self.stress = float(stress)
         self.response_time = float(response_time)

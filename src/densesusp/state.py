@@ -39,7 +39,8 @@ class State:
         for name in ("positions", "velocities", "omegas"):
             arr = np.ascontiguousarray(getattr(self, name), dtype=np.float64)
             if arr.shape != (n, 3):
-                raise ValueError(f"state.{name} has shape {arr.shape}, expected ({n}, 3)")
+                raise InputError(f"state.{name} has shape {arr.shape}, which is not allowed: ({n}, 3), one row per "
+                                 "particle")
             setattr(self, name, arr)
         self.contact_pairs = np.ascontiguousarray(self.contact_pairs, dtype=np.int64).reshape(-1, 2)
         self.contact_springs = np.ascontiguousarray(self.contact_springs, dtype=np.float64).reshape(-1, 3)

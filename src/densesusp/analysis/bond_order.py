@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .base import Compute, Result, computed, neighbor_bonds
 from .neighbors import layer_pairs, slice_average
 
@@ -76,9 +77,9 @@ class LayerBondOrder(Compute):
     def __init__(self, layer_tolerance: float = 0.45, mode: str = "nearest", n_neighbors=(6, 4), r_cut: float = 1.3,
                  ordered_threshold: float = 0.6, slice_half_width: float = 1.0, z_step: float = 0.1):
         if mode not in ("nearest", "cutoff"):
-            raise ValueError(f"LayerBondOrder: mode must be 'nearest' or 'cutoff', got {mode!r}")
+            raise InputError(f"LayerBondOrder: mode = {mode!r} is not allowed: 'nearest' or 'cutoff'")
         if layer_tolerance <= 0:
-            raise ValueError(f"LayerBondOrder: layer_tolerance must be > 0, got {layer_tolerance}")
+            raise InputError(f"LayerBondOrder: layer_tolerance = {layer_tolerance} is not allowed: a number > 0")
         self.layer_tolerance = float(layer_tolerance)
         self.mode = mode
         self.n_neighbors = tuple(int(x) for x in n_neighbors)

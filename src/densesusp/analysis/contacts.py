@@ -151,7 +151,8 @@ class ContactNetwork(Compute):
             contacts = frame.contacts
         if contacts is None:
             if self.contact_distance is None:
-                raise ValueError("ContactNetwork: the frame has no contacts and contact_distance is None")
+                raise InputError("ContactNetwork: the frame has no contacts and contact_distance is None: give "
+                                 "contact_distance (pairs closer than it touch) or a frame written with contacts")
             pl = sphere_pairs(frame, float(self.contact_distance))
             keep = pl.i < pl.j
             contacts = np.stack([pl.i[keep], pl.j[keep]], axis=1)

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .base import Compute, Result, as_frame
 from .bond_order import LayerBondOrder
 from .contacts import periodic_clusters, winding_directions
@@ -66,9 +67,9 @@ class LayerDomains(Compute):
                  shape_min_size: int = 10, layer_tolerance: float = 0.45, r_cut: float = 1.3):
         for name, value in (("hex_threshold", hex_threshold), ("square_threshold", square_threshold)):
             if not 0.0 <= value < 1.0:
-                raise ValueError(f"LayerDomains: {name} must be in [0, 1), got {value}")
+                raise InputError(f"LayerDomains: {name} = {value} is not allowed: a number in [0, 1)")
         if int(min_size) < 1:
-            raise ValueError(f"LayerDomains: min_size must be >= 1, got {min_size}")
+            raise InputError(f"LayerDomains: min_size = {min_size} is not allowed: an integer >= 1")
         self.hex_threshold = float(hex_threshold)
         self.square_threshold = float(square_threshold)
         self.min_size = int(min_size)
@@ -130,7 +131,7 @@ class LayerDomains(Compute):
     def summary(self, kind: str) -> dict:
         """The scalars of one kind: fractions, counts, the largest domain, span, elongation and orientation."""
         if kind not in KINDS:
-            raise ValueError(f"LayerDomains: kind must be one of {KINDS}, got {kind!r}")
+            raise InputError(f"LayerDomains: kind = {kind!r} is not allowed: one of {KINDS}")
         sizes, spans = self.sizes[kind], self.spans[kind].any(axis=1)
         n = len(self.labels[kind])
         shaped = ~spans & (sizes >= self.shape_min_size)

@@ -17,6 +17,7 @@ import numba
 import numpy as np
 
 from ..box import LeesEdwardsBox
+from ..errors import InputError
 
 
 @dataclass
@@ -150,7 +151,8 @@ class CellList:
         b = self.box
         for r, length, name in ((rx, b.lx, "x"), (ry, b.ly, "y"), (rz, b.lz, "z")):
             if r > 0.5 * length:
-                raise ValueError(f"neighbour cutoff {r} exceeds half the box length L{name}/2 = {0.5 * length}")
+                raise InputError(f"neighbour cutoff {r} exceeds half the box length L{name}/2 = {0.5 * length}: "
+                                 "give a cutoff <= half the box (or a larger system)")
         return (self.pos, self.spos, float(b.lx), float(b.ly), float(b.lz), float(b.shift), self.nc, self.cs,
                 self.cell_start, self.cell_members, float(rx), float(ry), float(rz), float(r2), bool(cyl))
 
@@ -158,7 +160,7 @@ class CellList:
         if r is not None:
             return r, r, r, r * r, False
         if r_xy is None or dz_max is None:
-            raise ValueError("give r (sphere) or both r_xy and dz_max (layer)")
+            raise InputError("neighbour query: give r (sphere) or both r_xy and dz_max (layer)")
         return r_xy, r_xy, dz_max, r_xy * r_xy, True
 
     def counts(self, r=None, *, r_xy=None, dz_max=None, query=None) -> np.ndarray:
@@ -212,7 +214,7 @@ def layer_pairs(frame, r_xy: float, dz_max: float, query=None) -> PairList:
 def layer_mate_counts(z: np.ndarray, lz: float, dz_max: float) -> np.ndarray:
     """For each particle, the number of others j with ``|z_j − z_i| < dz_max`` (z minimum image)."""
     if dz_max > 0.5 * lz:
-        raise ValueError(f"layer tolerance {dz_max} exceeds Lz/2 = {0.5 * lz}")
+        raise InputError(f"layer tolerance {dz_max} is not allowed: at most Lz/2 = {0.5 * lz}")
     zs = np.sort(z)
     ext = np.concatenate([zs - lz, zs, zs + lz])
     hi = np.searchsorted(ext, z + dz_max, side="left")  # strictly below z + dz
@@ -226,7 +228,7 @@ def slice_average(z: np.ndarray, values: np.ndarray, lz: float, centers: np.ndar
     Returns ``(mean, count)``; the mean is NaN in an empty slice.
     """
     if half_width > 0.5 * lz:
-        raise ValueError(f"slice half width {half_width} exceeds Lz/2 = {0.5 * lz}")
+        raise InputError(f"slice half width {half_width} is not allowed: at most Lz/2 = {0.5 * lz}")
     order = np.argsort(z)
     zs = z[order]
     vs = np.asarray(values, dtype=np.float64)[order]

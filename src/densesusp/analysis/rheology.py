@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from .base import Compute, Result, computed
 from .. import schema
 from ..io.thermo import cut_rows, read_thermo  # read_thermo re-exported: the analysis API reads thermo tables
@@ -213,7 +214,7 @@ class Rheology(Compute):
             thermo = read_thermo(thermo)
         thermo = with_nonbrownian_viscosity(thermo)
         if "strain" not in thermo:
-            raise ValueError("Rheology: thermo table has no 'strain' column")
+            raise InputError("Rheology: the thermo table has no 'strain' column: give a thermo.csv written by densesusp")
         strain = np.asarray(thermo["strain"], dtype=float)
         key = "eta_r" if "eta_r" in thermo else next((c for c in self.columns if c in thermo), None)
         steady_index = steady_state_start(thermo[key]) if key else 0

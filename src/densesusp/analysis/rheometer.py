@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 
+from ..errors import InputError
 from .rheology import STRAIN_WINDOW, Rheology, block_average, read_thermo, start_strain_of, steady_window
 
 HARMONICS = 5  # highest harmonic in the cycle fits
@@ -128,10 +129,11 @@ def oscillatory_moduli(time, stress, strain, frequency: float, transient_cycles:
     ok = np.isfinite(t) & np.isfinite(s) & np.isfinite(g)
     t, s, g = t[ok], s[ok], g[ok]
     if not frequency > 0:
-        raise ValueError(f"oscillatory_moduli: frequency must be > 0, got {frequency}")
+        raise InputError(f"oscillatory_moduli: frequency = {frequency} is not allowed: a number > 0 (rad/τ)")
     period = 2.0 * math.pi / frequency
     if len(t) < 2:
-        raise ValueError("oscillatory_moduli: fewer than two samples")
+        raise InputError(f"oscillatory_moduli: {len(t)} finite sample(s): at least two are needed (run longer, or "
+                         "sample more often: run.sample_every)")
     spacing = float(np.median(np.diff(t)))
     # samples stand for the interval ending at them: cycle k holds t in (t0 + kT, t0 + (k+1)T]
     t0 = cycle_origin(t)
@@ -142,15 +144,16 @@ def oscillatory_moduli(time, stress, strain, frequency: float, transient_cycles:
         transient_cycles = max(1, n_cycles // 4) if n_cycles >= 2 else 0
     used = range(transient_cycles, n_cycles)
     if len(used) < 1:
-        raise ValueError(f"oscillatory_moduli: {n_cycles} whole cycle(s) of period {period:.4g} in the data, "
-                         f"{transient_cycles} discarded as transient: nothing left to analyse")
+        raise InputError(f"oscillatory_moduli: {n_cycles} whole cycle(s) of period {period:.4g} in the data, "
+                         f"{transient_cycles} discarded as transient: nothing left to analyse (run more cycles)")
     tr = t - t0
     window = (tr > transient_cycles * period * (1 - 1e-12)) & (tr <= n_cycles * period * (1 + 1e-12))
     gfit = _cycle_fit(tr[window], g[window], frequency)
     amplitude = float(math.hypot(gfit[1], gfit[2]))
     phase = math.atan2(gfit[2], gfit[1])
     if not amplitude > 0:
-        raise ValueError("oscillatory_moduli: the strain does not oscillate at the given frequency")
+        raise InputError(f"oscillatory_moduli: the strain does not oscillate at frequency = {frequency:g}: give "
+                         "the run's shear.frequency")
     signals = {"total": s}
     for name, v in (parts or {}).items():
         signals[name] = np.asarray(v, dtype=float)[ok]
@@ -158,7 +161,7 @@ def oscillatory_moduli(time, stress, strain, frequency: float, transient_cycles:
     for k in used:
         sel = (tr > k * period * (1 - 1e-12)) & (tr <= (k + 1) * period * (1 + 1e-12))
         if sel.sum() < MIN_SAMPLES_PER_CYCLE:
-            raise ValueError(f"oscillatory_moduli: cycle {k} has {int(sel.sum())} samples, at least "
+            raise InputError(f"oscillatory_moduli: cycle {k} has {int(sel.sum())} samples, at least "
                              f"{MIN_SAMPLES_PER_CYCLE} are needed (sample more often: run.sample_every)")
         for name, v in signals.items():
             c = _cycle_fit(tr[sel], v[sel], frequency)

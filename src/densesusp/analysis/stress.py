@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .base import Compute, Result, as_frame, computed
 from .local_density import PHI_BINS
 
@@ -33,7 +34,7 @@ class StressLocalisation(Compute):
 
     def __init__(self, threshold: float = 15000.0, quantile: float = 0.99, stress_bins=200, phi_bins=None):
         if not 0.0 < quantile < 1.0:
-            raise ValueError(f"StressLocalisation: quantile must be in (0, 1), got {quantile}")
+            raise InputError(f"StressLocalisation: quantile = {quantile} is not allowed: a number in (0, 1)")
         self.threshold = float(threshold)
         self.quantile = float(quantile)
         self.stress_bins = stress_bins
@@ -55,7 +56,8 @@ class StressLocalisation(Compute):
     def _compute(self, frame, local_phi, sigma_xz) -> None:
         if sigma_xz is None:
             if frame is None or frame.stress is None:
-                raise ValueError("StressLocalisation: the frame has no per-particle stress (and no sigma_xz given)")
+                raise InputError("StressLocalisation: the frame has no per-particle stress (and no sigma_xz given): "
+                                 "give sigma_xz=, or a frame written with run.frame_contents including stress")
             sigma_xz = frame.stress[:, 2]
         s = np.asarray(sigma_xz, dtype=np.float64)
         self.sigma_xz = s
@@ -76,7 +78,7 @@ class StressLocalisation(Compute):
 
     def _phi_hist(self, mask):
         if self.local_phi is None:
-            raise ValueError("StressLocalisation: compute(..., local_phi=...) needed for φ histograms")
+            raise InputError("StressLocalisation: the φ histograms need local_phi: call compute(..., local_phi=...)")
         v = self.local_phi if mask is None else self.local_phi[mask]
         h, _ = np.histogram(v, bins=self.phi_bins, density=len(v) > 0)
         return h

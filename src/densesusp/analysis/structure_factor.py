@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .base import Compute, Result, computed
 
 
@@ -44,7 +45,7 @@ class StructureFactor(Compute):
 
     def __init__(self, k_min: float = 5.5, k_max: float = 9.0, chunk: int = 20000):
         if not 0 < k_min < k_max:
-            raise ValueError(f"StructureFactor: need 0 < k_min < k_max, got k_min = {k_min}, k_max = {k_max}")
+            raise InputError(f"StructureFactor: k_min = {k_min}, k_max = {k_max} is not allowed: 0 < k_min < k_max")
         self.k_min, self.k_max, self.chunk = float(k_min), float(k_max), int(chunk)
 
     def _index_ranges(self, box) -> list[int]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..box import LeesEdwardsBox
+from ..errors import InputError
 
 
 def _cells(basis, cells, a):
@@ -35,7 +36,7 @@ def triangular_layers(nx: int, ny: int, n_layers: int, a: float = 1.0, spacing: 
                       stacking: str = "ABC", z0: float = 0.25):
     """Close-packed (triangular, spacing a) xy layers stacked along z; ny must be even; ABC, AB or AA stacking."""
     if ny % 2:
-        raise ValueError("ny must be even for a periodic triangular layer")
+        raise InputError(f"ny = {ny} is not allowed: an even number (a periodic triangular layer)")
     j, i = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
     x0 = (i + 0.5 * (j % 2)) * a
     y0 = j * a * np.sqrt(3) / 2

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..model import FORCE_LAW_NAMES, INERTIA, stresslet
 from ..state import State
 from .observables import particle_kinetic, peculiar_velocities, stress_row
@@ -37,9 +38,11 @@ def read_dump(path: Path) -> tuple[int, np.ndarray, list[str]]:
             body = lines[k + 1:k + 1 + n]
             break
     else:
-        raise ValueError(f"{path}: no ATOMS section")
+        raise InputError(f"LAMMPS dump {str(path)!r} has no ATOMS section: not a dump of densesusp's deck "
+                         "(rerun the deck, or give the run directory it wrote)")
     if len(body) != n:
-        raise ValueError(f"{path}: incomplete ({len(body)} of {n} atoms)")
+        raise InputError(f"LAMMPS dump {str(path)!r} is incomplete ({len(body)} of {n} atoms): cut while being "
+                         "written? remove it or rerun the deck")
     data = np.array([row.split() for row in body], dtype=np.float64)
     data = data[np.argsort(data[:, 0])]
     return step, data, cols

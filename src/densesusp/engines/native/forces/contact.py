@@ -35,6 +35,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ....errors import InputError
+
 CONTACT = np.uint8(1)
 SLIDING = np.uint8(2)
 
@@ -185,7 +187,9 @@ def unpack(row_start, neighbors, pairs, springs):
             order = np.argsort(key, kind="stable")
             pairs, springs = pairs[order], springs[order]
         if np.any(pairs[:, 0] >= pairs[:, 1]):
-            raise ValueError("contact pairs must have i < j")
+            bad = pairs[pairs[:, 0] >= pairs[:, 1]][0]
+            raise InputError(f"state.contact_pairs holds ({bad[0]}, {bad[1]}), which is not allowed: each pair as "
+                             "(i, j) with i < j")
         _unpack(row_start, neighbors, pairs, springs, slot_springs, slot_flags)
     return slot_springs, slot_flags, overlaps
 
