@@ -334,3 +334,23 @@ def test_sigterm_in_the_last_checkpoint_interval_lets_the_run_finish(bytes_input
     assert proc.returncode == 0, proc.stderr
     assert "SIGTERM: the run reached its end at step 1000 first; it is complete" in proc.stderr
     _same_bytes(out, bytes_reference(1))
+
+
+def test_the_run_directory_reads_itself(reference, tmp_path):
+    """RunDirectory's readers give what the files hold: the stored config, thermo.csv's rows, the frames up to the
+    run's end step, run.json, and summary.json once an analysis (or a sweep) wrote one."""
+    rd = RunDirectory(reference)
+    cfg = rd.config()
+    assert cfg.run.steps == 3000 and cfg.to_toml() == rd.config_path.read_text()
+    thermo = rd.thermo()
+    assert all(np.array_equal(v, read_thermo(reference / schema.THERMO)[k]) for k, v in thermo.items())
+    info = rd.run_info()
+    assert info["end_step"] == thermo["step"][-1] == next(rd.frames(-1)).step
+    assert [f.step for f in rd.frames()] == list(range(100, 3001, 100))  # run.trajectory_every = 100
+    assert [f.step for f in rd.frames(0, None, 10)] == [100, 1100, 2100]
+    assert rd.summary() is None
+    sweep = RunDirectory(tmp_path)
+    sweep.points_path.mkdir()
+    (tmp_path / schema.SUMMARY).write_text(json.dumps([{"point": "a"}]))
+    assert sweep.is_sweep() and sweep.summary() == [{"point": "a"}]
+    assert sweep.point("a").path == tmp_path.resolve() / schema.SWEEP_POINTS / "a"
