@@ -270,3 +270,19 @@ def test_no_run_directory_file_name_outside_schema():
     found = [hit for p in PACKAGE.rglob("*.py") if p.name != "schema.py"
              for hit in file_name_literals(p.read_text(), str(p.relative_to(SRC)))]
     assert not found, found
+
+
+def backend_choices(source: str) -> list[int]:
+    """Lines that choose a matplotlib backend (``matplotlib.use(...)``, ``pyplot.switch_backend(...)``)."""
+    return [node.lineno for node in ast.walk(ast.parse(source))
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+            and (node.func.attr == "switch_backend" or node.func.attr == "use" and isinstance(node.func.value, ast.Name)
+                 and node.func.value.id in ("matplotlib", "mpl"))]
+
+
+def test_no_module_chooses_a_matplotlib_backend():
+    """The figures draw on backend-free Figures (plots/canvas.py): importing or plotting never changes the backend
+    of the program that uses densesusp (a notebook's inline backend, a desktop's window)."""
+    assert backend_choices('import matplotlib\nmatplotlib.use("Agg")\nplt.switch_backend("agg")\nx.use(1)\n') == [2, 3]
+    found = [f"{p.relative_to(SRC)}:{n}" for p in PACKAGE.rglob("*.py") for n in backend_choices(p.read_text())]
+    assert not found, found
