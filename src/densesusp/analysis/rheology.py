@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from .base import Compute, Result, computed
 from .. import schema
 from ..io.thermo import cut_rows, read_thermo  # read_thermo re-exported: the analysis API reads thermo tables
@@ -101,13 +102,13 @@ STRAIN_WINDOW = 5.0  # the paper's Δγ in steady state
 
 def start_strain_of(run_dir) -> float | None:
     """``start_strain`` of a run directory's run.json (None when there is none)."""
-    import json
+    from ..rundir import RunDirectory
 
-    path = Path(run_dir) / "run.json"
-    if not path.is_file():
+    rd = RunDirectory(run_dir)
+    if not rd.runinfo_path.is_file():
         return None
     try:
-        value = json.loads(path.read_text()).get("start_strain")
+        value = rd.run_info().get("start_strain")
     except (ValueError, OSError):
         return None
     return float(value) if value is not None else None
@@ -199,9 +200,11 @@ class Rheology(Compute):
     window_width = Result("The window's strain width Δγ used: min(window, a third of the run's strain).")
     stats = Result("{column: {mean, std, sem, n}} over the window.")
 
-    def compute(self, thermo) -> "Rheology":
-        """From a dict of arrays (``read_thermo``) or a path to thermo.csv (a thermo table, not a frame)."""
-        return self._guarded(self._compute, thermo)
+    def compute(self, system, **kwargs) -> "Rheology":
+        """The base signature, ``system`` a thermo table instead of a frame: a dict of arrays (``read_thermo``)
+        or a path to thermo.csv; a keyword ``_compute`` does not take is refused as by the base."""
+        self._check_keywords(kwargs)
+        return self._guarded(self._compute, system, **kwargs)
 
     def _compute(self, thermo) -> None:
         start_strain = self.start_strain
@@ -211,7 +214,7 @@ class Rheology(Compute):
             thermo = read_thermo(thermo)
         thermo = with_nonbrownian_viscosity(thermo)
         if "strain" not in thermo:
-            raise ValueError("Rheology: thermo table has no 'strain' column")
+            raise InputError("Rheology: the thermo table has no 'strain' column: give a thermo.csv written by densesusp")
         strain = np.asarray(thermo["strain"], dtype=float)
         key = "eta_r" if "eta_r" in thermo else next((c for c in self.columns if c in thermo), None)
         steady_index = steady_state_start(thermo[key]) if key else 0
