@@ -7,6 +7,7 @@ where no SLURM can be started."""
 import json
 import subprocess
 import sys
+import threading
 import time
 
 import gsd.hoomd
@@ -75,6 +76,24 @@ def states(st) -> dict:
     return {p["point"]: p["state"] for p in st["points"]}
 
 
+class QueueWatch(threading.Thread):
+    """squeue every 0.2 s in the background: each job's scheduler states in order (a requeued job can be back in
+    the queue for less than one --status poll: this sees it)."""
+
+    def __init__(self, cluster):
+        super().__init__(daemon=True)
+        self.cluster, self.states, self.stop = cluster, {}, threading.Event()
+
+    def run(self):
+        while not self.stop.is_set():
+            for line in self.cluster.run("squeue", "-h", "-o", "%i|%T", check=False).splitlines():
+                jid, _, state = line.partition("|")
+                seq = self.states.setdefault(jid, [])
+                if not seq or seq[-1] != state:
+                    seq.append(state)
+            time.sleep(0.2)
+
+
 def wait_for(cluster, out, capsys, done, timeout=240, seen=None):
     """Poll --status (releasing requeued jobs) until ``done(status)``; every status seen goes to ``seen``."""
     deadline = time.time() + timeout
@@ -106,13 +125,35 @@ def test_a_sweep_through_slurm_equals_the_local_sweep(slurm, tmp_path, capsys):
     assert all(jobs.values()) and len(set(jobs.values())) == 4
     slurm.run("scancel", jobs[CANCELLED])  # waiting for its parent: cancelled before it ran
     seen: list = []
-    wait_for(slurm, out, capsys, lambda st: (out / "summary.csv").exists(), seen=seen)
+    watch = QueueWatch(slurm)
+    watch.start()
+    try:
+        wait_for(slurm, out, capsys, lambda st: (out / "summary.csv").exists(), seen=seen)
+    finally:
+        watch.stop.set()
+        watch.join(timeout=10)
     after = status(out, capsys)
     assert states(after) == {**{p: "done" for p in POINTS[:3]}, CANCELLED: "stopped"}
+    # what --status makes of each scheduler state of an unfinished point's job
+    from densesusp.cluster.status import point_states
+    from densesusp.config import RunConfig
+    from densesusp.sweep import sweep_points
+
+    unfinished = [p for p in sweep_points(RunConfig.load(study), 1) if p.name == CANCELLED]
+    for sched_state, reason, want in [("PENDING", "BeginTime", "queued"), ("REQUEUED", "", "queued"),
+                                      ("PENDING", "Dependency", "waiting"), ("RUNNING", "None", "running"),
+                                      ("COMPLETING", "None", "running")]:
+        row = point_states(out, unfinished, {"99": (sched_state, reason)}, {CANCELLED: "99"})[0]
+        assert row["state"] == want and row["job_id"] == "99", (sched_state, reason, row)
     # during: the long point running part way, and back in the queue (same job) after its checkpoint
     long_rows = [next(p for p in st["points"] if p["point"] == LONG) for st in seen]
     assert any(r["state"] == "running" and 0 < r["strain_reached"] < LONG_STRAIN for r in long_rows)
-    assert any(r["state"] == "queued" and r["strain_reached"] > 0 for r in long_rows)
+    # back in the queue under the same job id after its checkpoint: seen by the scheduler's own states, and by
+    # --status whenever a poll fell in that window (SLURM may restart a requeued job at once on a free node)
+    sched = watch.states.get(jobs[LONG], [])
+    ran = [k for k, x in enumerate(sched) if x == "RUNNING"]
+    assert len(ran) >= 2 and any(x != "RUNNING" for x in sched[ran[0]:ran[-1]]), sched
+    assert not any(r["state"] in ("stopped", "failed", "held") for r in long_rows)
     assert {r["job_id"] for r in long_rows} == {jobs[LONG]}
     log = (out / "jobs" / f"{LONG}.out").read_text()
     assert "warned 1" in log and "(return 1)" in log  # a checkpoint-and-return
