@@ -21,8 +21,9 @@ POINTS = ["phi0.45_rate10_frictionless", "phi0.45_rate10_friction", "phi0.45_rat
           "phi0.45_rate15_friction"]
 LONG, CANCELLED = POINTS[0], POINTS[3]
 # SLURM checks time limits every 30 s: warned 59 s before its 1-minute limit, a job hears it 1-31 s after it
-# starts; the long point needs more than 31 s on an idle core (40,000 steps at N = 256), so it comes back at least once
-LONG_STRAIN = 8.0
+# starts; the long point needs well over 31 s on an idle core (160,000 steps at N = 256, >= 0.4 ms a step; strain 8
+# took 25-40 s, too close), so it comes back at least once
+LONG_STRAIN = 32.0
 STUDY = """\
 [system]
 n_particles = 256
