@@ -1,10 +1,12 @@
 """Does a larger implicit Δt_max hold at low Péclet? P, η_r and contacts at dt_max against dt_max / 4.
 
     densesusp prepare --set system.n_particles=500 --set system.volume_fraction=0.54 --out PREP
-    python bench/dt_max_low_pe.py --from PREP/prepared.gsd --out RUNS --rate 0.1 --transient 0.1 --window 8 \
-        --pairs 4e-3:1e-3 [--seed 2] [--skip 0]
-    python bench/dt_max_low_pe.py --from PREP/prepared.gsd --out RUNS --rate 0.1 --transient 0.1 --window 3 \
-        --friction --pairs 4e-3:1e-3 1e-3:2.5e-4
+    python bench/dt_max_low_pe.py --from PREP/prepared.gsd --out RUNS --rate 0.1 --transient 0.1 --window 2 \
+        --seeds 1 2 3 4 5 6 7 8 9 10 --pairs 4e-3:1e-3
+    python bench/dt_max_low_pe.py --from PREP/prepared.gsd --out RUNS --rate 0.01 --transient 0.01 --window 0.4 \
+        --seeds 1 2 3 4 --pairs 4e-3:1e-3
+    python bench/dt_max_low_pe.py --from PREP/prepared.gsd --out RUNS --rate 0.1 --transient 0.1 --window 1 \
+        --friction --seeds 1 2 --pairs 4e-3:1e-3 1e-3:2.5e-4
 
 From one prepared amorphous state (``densesusp prepare``), a common transient (implicit, defaults, ``--transient``
 strain units at ``--rate``) is run once; from its end state each Δt_max of ``--pairs`` (``LARGE:SMALL``, the small
@@ -13,11 +15,13 @@ integrator's other settings are the defaults (``[run.implicit] drift = "none"`` 
 switches the frictional contacts on at the start of the window and uses ``drift = "midpoint"``, the only drift
 ``RunConfig`` accepts there at Δt ≤ 1e-3 (a larger dt_max is refused by the configuration: the script reports the
 refusal). Printed: a Markdown table per run — steps, mean Δt, CG iterations, P, P without the Brownian virial
-(P_nb), η_r, η_r without the Brownian virial (η_nb), contacts, kinetic T (means over the window, standard errors
-of 10 block means), wall time — and, per pair, the relative differences and their combined errors (z).
+(P_nb), η_r, η_r without the Brownian virial (η_nb), the repulsion and lubrication pressures, contacts, kinetic T
+(means over the window, standard errors of 10 block means), wall time — and, per pair, the relative differences
+and their combined errors (z), per seed and (more than one seed) the mean ± standard error of the per-seed
+differences, whose scatter the block errors of one run do not contain.
 One run at a time, in this process; ``--threads`` numba threads (1 by default). Runs live in ``RUNS`` by rate,
 Δt_max, friction and seed (not by window): a second call with a longer ``--window`` extends them (the run
-directory's extension), a shorter one summarises the first part; ``--seed`` changes the Brownian noise only (the
+directory's extension), a shorter one summarises the first part; ``--seeds`` change the Brownian noise only (the
 start state and the transient are shared). The measurement and its reading: docs/implicit.md, "The step at low
 Péclet".
 """
@@ -67,7 +71,8 @@ def summarise(out, start, window, skip):
     s = t["strain"] - start
     keep = (s >= skip) & (s <= window + 1e-9)  # a run extended beyond --window is cut to it
     t = {k: v[keep] for k, v in t.items()}
-    row = {"rows": len(t["step"]), "steps": int(t["step"][-1] - t["step"][0]) + 10,
+    row = {"P_repulsion": block_average(t["pressure_repulsion"], 10),
+           "P_lubrication": block_average(t["pressure_lubrication"], 10), "rows": len(t["step"]), "steps": int(t["step"][-1] - t["step"][0]) + 10,
            "dt": float(np.mean(t["dt"])), "cg": float(np.mean(t["cg_iterations"])) if "cg_iterations" in t else
            float("nan"), "T": float(np.mean(t["temperature"]))}
     cols = {"P": t["pressure"], "P_nb": t["pressure"] - t["pressure_brownian"], "eta": t["eta_r"],
@@ -84,6 +89,33 @@ def fmt(m, e):
     return f"{m:.4g} ± {e:.2g}"
 
 
+def run_seed(a, seed, start, base):
+    """The runs of one seed: {dt_max: summary or {"refused": message}}."""
+    tag = ("friction" if a.friction else "frictionless") + (f"_seed{seed}" if seed != 1 else "")
+    results = {}
+    for dt in dict.fromkeys(float(x) for pair in a.pairs for x in pair.split(":")):
+        out = base / f"{tag}_rate{a.rate:g}_dtmax{dt:g}"  # a longer --window extends it
+        wall, refused = run_one(a.rate, a.window, dt, a.friction, start, out, seed, a.threads)
+        if refused:
+            results[dt] = {"refused": refused}
+            print(f"seed {seed}, dt_max {dt:g}: refused: {refused}", flush=True)
+            continue
+        wall_file = out / "wall_s.txt"  # summed over the calls that made and extended the run
+        wall += float(wall_file.read_text()) if wall_file.exists() else 0.0
+        wall_file.write_text(f"{wall}")
+        results[dt] = summarise(out, a.transient, a.window, a.skip) | {"wall": wall}
+        print(f"seed {seed}, dt_max {dt:g}: {json.dumps(results[dt])}", flush=True)
+    return results
+
+
+def difference(rb, rs, k):
+    """(relative difference in %, z with the block errors) of quantity k between two runs' summaries."""
+    (mb, eb), (ms, es) = rb[k], rs[k]
+    if ms == 0:  # e.g. the repulsion with friction (the frictional model has none)
+        return float("nan"), float("nan")
+    return 100 * (mb - ms) / ms, (mb - ms) / np.hypot(eb, es)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--from", dest="start", required=True, help="prepared state (prepared.gsd)")
@@ -94,60 +126,57 @@ def main(argv=None):
     ap.add_argument("--pairs", nargs="+", default=["4e-3:1e-3"], help="LARGE:SMALL dt_max pairs")
     ap.add_argument("--friction", action="store_true", help="friction on in the window (drift = midpoint)")
     ap.add_argument("--skip", type=float, default=0.0, help="strain at the start of the window left out of the means")
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1], help="Brownian seeds (the same start state)")
     ap.add_argument("--threads", type=int, default=1)
     a = ap.parse_args(argv)
     base = Path(a.out)
     base.mkdir(parents=True, exist_ok=True)
     tr = base / f"transient_rate{a.rate:g}_strain{a.transient:g}"
     if not (tr / "checkpoint.npz").exists():
-        wall, _ = run_one(a.rate, a.transient, 1e-3, False, a.start, tr, a.seed, a.threads)
+        wall, _ = run_one(a.rate, a.transient, 1e-3, False, a.start, tr, a.seeds[0], a.threads)
         print(f"transient: {tr} ({wall:.0f} s)", flush=True)
     start = tr / "checkpoint.npz"
-    tag = ("friction" if a.friction else "frictionless") + (f"_seed{a.seed}" if a.seed != 1 else "")
-    results = {}
-    for pair in a.pairs:
-        for dt in (float(x) for x in pair.split(":")):
-            if dt in results:
+    results = {seed: run_seed(a, seed, start, base) for seed in a.seeds}
+    keys = ["P", "P_nb", "eta", "eta_nb", "P_repulsion", "P_lubrication"] + (["contacts"] if a.friction else [])
+    print(f"\nγ̇ = {a.rate:g}, {'friction' if a.friction else 'frictionless'}, window: strain "
+          f"{a.transient + a.skip:g}–{a.transient + a.window:g} (after a common implicit transient of {a.transient:g})\n")
+    print("| seed | dt_max | steps | mean Δt | CG its | " + " | ".join(keys) + " | kinetic T | wall s |")
+    print("|---" * (len(keys) + 7) + "|")
+    for seed, res in results.items():
+        for dt, r in res.items():
+            if "refused" in r:
+                print(f"| {seed} | {dt:g} | refused by RunConfig |" + " |" * (len(keys) + 4))
                 continue
-            out = base / f"{tag}_rate{a.rate:g}_dtmax{dt:g}"  # a longer --window extends it
-            wall, refused = run_one(a.rate, a.window, dt, a.friction, start, out, a.seed, a.threads)
-            if refused:
-                results[dt] = {"refused": refused}
-                print(f"dt_max {dt:g}: refused: {refused}", flush=True)
-                continue
-            wall_file = out / "wall_s.txt"  # summed over the calls that made and extended the run
-            wall += float(wall_file.read_text()) if wall_file.exists() else 0.0
-            wall_file.write_text(f"{wall}")
-            results[dt] = summarise(out, a.transient, a.window, a.skip) | {"wall": wall}
-            print(f"dt_max {dt:g}: {json.dumps(results[dt])}", flush=True)
-    keys = ["P", "P_nb", "eta", "eta_nb"] + (["contacts"] if a.friction else [])
-    print(f"\nγ̇ = {a.rate:g}, {tag}, window: strain {a.transient + a.skip:g}–{a.transient + a.window:g} "
-          f"(after a common implicit transient of {a.transient:g})\n")
-    print("| dt_max | steps | mean Δt | CG its | " + " | ".join(keys) + " | kinetic T | wall s |")
-    print("|---" * (len(keys) + 6) + "|")
-    for dt, r in results.items():
-        if "refused" in r:
-            print(f"| {dt:g} | refused by RunConfig | " + " | " * (len(keys) + 3))
-            continue
-        print(f"| {dt:g} | {r['steps']} | {r['dt']:.3g} | {r['cg']:.1f} | "
-              + " | ".join(fmt(*r[k]) for k in keys) + f" | {r['T']:.3f} | {r['wall']:.0f} |")
+            print(f"| {seed} | {dt:g} | {r['steps']} | {r['dt']:.3g} | {r['cg']:.1f} | "
+                  + " | ".join(fmt(*r[k]) for k in keys) + f" | {r['T']:.3f} | {r['wall']:.0f} |")
     print()
-    for dt, r in results.items():
-        if "contacts_by_fifth" in r:
-            print(f"dt_max {dt:g}: contacts per fifth of the window " + ", ".join(f"{c:.0f}" for c in r["contacts_by_fifth"]))
+    for seed, res in results.items():
+        for dt, r in res.items():
+            if "contacts_by_fifth" in r:
+                print(f"seed {seed}, dt_max {dt:g}: contacts per fifth of the window "
+                      + ", ".join(f"{c:.0f}" for c in r["contacts_by_fifth"]))
     for pair in a.pairs:
         big, small = (float(x) for x in pair.split(":"))
-        rb, rs = results[big], results[small]
-        if "refused" in rb or "refused" in rs:
-            continue
-        parts = []
-        for k in keys:
-            (mb, eb), (ms, es) = rb[k], rs[k]
-            parts.append(f"{k} {100 * (mb - ms) / ms:+.1f} % (z = {(mb - ms) / np.hypot(eb, es):+.1f})")
-        print(f"dt_max {big:g} vs {small:g}: " + ", ".join(parts))
+        both = [res for res in results.values() if "refused" not in res[big] and "refused" not in res[small]]
+        for seed, res in results.items():
+            if res in both:
+                print(f"seed {seed}, dt_max {big:g} vs {small:g}: " + ", ".join(
+                    f"{k} {d:+.1f} % (z = {z:+.1f})" for k, (d, z) in ((k, difference(res[big], res[small], k))
+                                                                       for k in keys)))
+        if len(both) > 1:  # the scatter over seeds, which the block errors of one run do not contain
+            for dt in (big, small):
+                means = {k: np.array([np.ravel(res[dt][k])[0] for res in both]) for k in keys + ["dt", "cg", "T", "wall"]}
+                print(f"over {len(both)} seeds, dt_max {dt:g} (mean ± standard error over the seeds): " + ", ".join(
+                    f"{k} {v.mean():.4g} ± {v.std(ddof=1) / np.sqrt(len(v)):.2g}" for k, v in means.items()))
+            parts = []
+            for k in keys:
+                d = np.array([difference(res[big], res[small], k)[0] for res in both])
+                parts.append(f"{k} {d.mean():+.1f} ± {d.std(ddof=1) / np.sqrt(len(d)):.1f} % (sd {d.std(ddof=1):.1f})")
+            print(f"over {len(both)} seeds, dt_max {big:g} vs {small:g} (mean ± standard error of the "
+                  "per-seed differences): " + ", ".join(parts))
+    tag = "friction" if a.friction else "frictionless"
     (base / f"summary_{tag}_rate{a.rate:g}_win{a.window:g}_skip{a.skip:g}.json").write_text(
-        json.dumps({str(k): v for k, v in results.items()}, indent=1))
+        json.dumps({str(seed): {str(k): v for k, v in res.items()} for seed, res in results.items()}, indent=1))
 
 
 if __name__ == "__main__":
