@@ -4,7 +4,7 @@
     python bench/dt_max_low_pe.py --from PREP/prepared.gsd --out RUNS --rate 0.1 --transient 0.1 --window 2 \
         --seeds 1 2 3 4 5 6 7 8 9 10 --pairs 4e-3:1e-3
     python bench/dt_max_low_pe.py --from PREP/prepared.gsd --out RUNS --rate 0.01 --transient 0.01 --window 0.4 \
-        --seeds 1 2 3 4 --pairs 4e-3:1e-3
+        --seeds 1 2 3 4 5 6 --pairs 4e-3:1e-3
     python bench/dt_max_low_pe.py --from PREP/prepared.gsd --out RUNS --rate 0.1 --transient 0.1 --window 1 \
         --friction --seeds 1 2 --pairs 4e-3:1e-3 1e-3:2.5e-4
 
