@@ -3,7 +3,7 @@
 The table runs ``densesusp.cli.main`` in-process (fast: no case reaches a simulation step). Inputs are built once
 per module: a small valid state and config, and broken files of every kind (not GSD, empty, truncated, no frames,
 one particle, corrupt or foreign checkpoint, not UTF-8, a directory where a file belongs, a file where a
-directory belongs, /dev/full behind an output file).
+directory belongs, a full disk on an output file).
 """
 
 from __future__ import annotations
@@ -82,10 +82,9 @@ def files(tmp_path_factory):
     noconf.mkdir()
     (noconf / "thermo.csv").write_text("step,time,strain,viscosity\n10,0.001,0.001,1.0\n")
     f["noconfig"] = noconf
-    # an output whose config write lands on a full disk
+    # an output whose config write lands on a full disk (the test injects ENOSPC: enospc_on)
     full = d / "full"
     full.mkdir()
-    os.symlink("/dev/full", full / "config.toml.tmp")
     f["full"] = full
     # start states no engine may be entered with (densesusp.validation): GSD frames and checkpoints
     def bad_gsd(name, change, start=state):
@@ -412,7 +411,42 @@ def test_nan_start_states_exit_2_in_a_subprocess(source, files, tmp_path):
     assert not (out / "run.lock").exists()
 
 
-def test_full_disk_is_one_line_naming_the_file(files, capsys):
+def enospc_on(monkeypatch, module, name):
+    """Writes to files called ``name`` opened by ``module`` fail as on a full disk (ENOSPC), after the file was
+    created, as a real full disk does."""
+    import builtins
+    import errno
+
+    real = builtins.open
+
+    class Full:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+            return False
+
+        def __getattr__(self, key):
+            return getattr(self.fh, key)
+
+    def fake(file, mode="r", *args, **kwargs):
+        fh = real(file, mode, *args, **kwargs)
+        return Full(fh) if str(file).endswith(name) and mode[0] in "wxa" else fh
+
+    monkeypatch.setattr(module, "open", fake, raising=False)
+
+
+def test_full_disk_is_one_line_naming_the_file(files, capsys, monkeypatch):
+    import densesusp.rundir
+
+    enospc_on(monkeypatch, densesusp.rundir, "config.toml.tmp")
     rc, err = _main(f"run {files['cfg']} --out {files['full']} --from {files['state']}".split(), capsys)
     lines = [line for line in err.splitlines() if line.strip()]
     assert rc != 0 and "Traceback" not in err, err
@@ -451,14 +485,16 @@ def test_help_is_fast():
     assert float(seconds) < 1.0 and wall < 20.0, (seconds, wall)
 
 
-def test_full_disk_on_resume_names_thermo_csv_and_leaves_no_tmp(files, tmp_path, capsys):
-    """The resume rewrites thermo.csv through thermo.csv.tmp: on a full disk (here /dev/full behind that name) the
+def test_full_disk_on_resume_names_thermo_csv_and_leaves_no_tmp(files, tmp_path, capsys, monkeypatch):
+    """The resume rewrites thermo.csv through thermo.csv.tmp: on a full disk (ENOSPC injected on that name) the
     one line names thermo.csv and no half-written (0-byte) thermo.csv.tmp is left."""
+    import densesusp.io.thermo
+
     run = tmp_path / "run"
     shutil.copytree(files["finished"], run)
     info = json.loads((run / "run.json").read_text())
     (run / "run.json").write_text(json.dumps(dict(info, end_step=info["end_step"] * 2)))
-    os.symlink("/dev/full", run / "thermo.csv.tmp")
+    enospc_on(monkeypatch, densesusp.io.thermo, "thermo.csv.tmp")
     rc, err = _main(f"run {files['cfg']} --out {run} --quiet".split(), capsys)
     lines = [line for line in err.splitlines() if line.strip()]
     assert rc == cli.EXIT_OS and "Traceback" not in err, err
@@ -523,3 +559,44 @@ def test_set_is_the_apis_override_syntax(files, tmp_path, capsys):
     for section in ("shear", "model", "run"):
         assert written[section] == expected[section], section
     assert written["run"]["implicit"]["cg_tolerance"] == 0.001 and written["shear"]["rate"] == 2.0
+
+
+@pytest.mark.parametrize("link, fresh", [("config.toml.tmp", True), ("run.json.tmp", True),
+                                         ("checkpoint.npz.tmp", False), ("thermo.csv.tmp", False)])
+def test_a_temporary_file_that_is_a_link_is_not_written_through(link, fresh, files, tmp_path, capsys):
+    """The atomic writes go through NAME.tmp: a symbolic link left under that name is removed, never followed, so
+    its target keeps its bytes, and the run goes on as without it (a new run writes config.toml and run.json, a
+    resume rewrites thermo.csv and writes checkpoints)."""
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    run = tmp_path / "run"
+    if fresh:
+        run.mkdir()
+        argv = f"run {files['cfg']} --out {run} --from {files['state']} --quiet"
+    else:
+        shutil.copytree(files["finished"], run)
+        info = json.loads((run / "run.json").read_text())
+        (run / "run.json").write_text(json.dumps(dict(info, end_step=info["end_step"] * 2)))
+        argv = f"run {files['cfg']} --out {run} --quiet"
+    os.symlink(victim, run / link)
+    rc, err = _main(argv.split(), capsys)
+    assert rc == 0, err
+    assert victim.read_text() == "precious\n"
+    assert not os.path.lexists(run / link)  # written (and renamed) as a file of its own
+
+
+def test_rewinding_a_trajectory_does_not_write_through_a_link(tmp_path):
+    from densesusp.io.gsd import rewind
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    path = tmp_path / "trajectory.gsd"
+    state = fcc_lattice_state(108, 0.5, 1)
+    w = TrajectoryWriter(path)
+    for step in (0, 10):
+        state.step = step
+        w.write(state, 0.0)
+    w.close()
+    os.symlink(victim, tmp_path / "trajectory.gsd.tmp")
+    assert rewind(path, 0) == 1
+    assert victim.read_text() == "precious\n" and not os.path.lexists(tmp_path / "trajectory.gsd.tmp")

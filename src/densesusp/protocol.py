@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import temporary
 from .config import RunConfig
 from .errors import PreparationFailed
 from .state import State, fcc_lattice_state, fcc_site_distance
@@ -157,7 +158,7 @@ def prepare(config: RunConfig, out_dir: str | Path | None = None, log=print, pro
         rd = RunDirectory(out)
         target = rd.prepared_path
         try:  # whole or not at all (a kill mid-write leaves only the .tmp); a full disk reports no name: name it
-            tmp = target.with_name(target.name + ".tmp")
+            tmp = temporary(target)
             writer = TrajectoryWriter(tmp)
             writer.write(state, 0.0)
             writer.close()

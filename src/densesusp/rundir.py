@@ -25,6 +25,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from . import schema
+from .atomic import temporary
 from .config import RunConfig
 from .errors import ConfigError, RunDirectoryError
 
@@ -287,9 +288,10 @@ class RunDirectory:
 
     def _replace(self, path: Path, text: str) -> None:
         """Write ``path`` atomically (temporary file, rename)."""
-        tmp = path.with_name(path.name + ".tmp")
+        tmp = temporary(path)
         try:
-            tmp.write_text(text)
+            with open(tmp, "x") as fh:
+                fh.write(text)
             tmp.replace(path)
         except OSError as exc:  # a full disk: no half-written .tmp left behind
             tmp.unlink(missing_ok=True)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import temporary
 from .box import LeesEdwardsBox
 from .errors import InputError
 
@@ -83,7 +84,7 @@ class State:
     def save(self, path: str | Path, extra: dict | None = None) -> None:
         """Write a checkpoint atomically (temporary file, fsync, rename); equal states give equal bytes."""
         path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
+        tmp = temporary(path)
         payload = dict(
             version=CHECKPOINT_VERSION, positions=self.positions, velocities=self.velocities, omegas=self.omegas,
             box=np.array([self.box.lx, self.box.ly, self.box.lz]), strain=np.float64(self.box.strain),
@@ -94,7 +95,7 @@ class State:
         for key, value in (extra or {}).items():
             payload[f"extra_{key}"] = np.asarray(value)
         try:
-            with open(tmp, "wb") as fh:
+            with open(tmp, "xb") as fh:
                 _write_npz(fh, payload)
                 fh.flush()
                 os.fsync(fh.fileno())

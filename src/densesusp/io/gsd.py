@@ -32,6 +32,7 @@ import gsd.hoomd
 import numpy as np
 
 from .. import schema
+from ..atomic import temporary
 from ..box import LeesEdwardsBox
 from ..errors import InputError
 from ..state import State
@@ -215,7 +216,7 @@ def rewind(path: str | Path, step: int, every: int | None = None) -> int:
     only on the grid of ``every`` steps: off it, it is the end frame of a run that is now extended, which the
     longer run does not write. Returns the number of frames kept."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = temporary(path)
     try:
         src = gsd.fl.open(str(path), "r")
     except RuntimeError as exc:

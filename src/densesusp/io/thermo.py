@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import temporary
+
 FIRST_COLUMNS = ["step", "time", "strain", "rate", "dt", "eta_r", "sigma_xz", "sigma_zx", "pressure", "temperature",
                  "temperature_rot"]
 
@@ -65,9 +67,10 @@ def truncate_after(path: Path, step: int) -> None:
                 keep.append(line)
         except ValueError:
             continue
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = temporary(path)
     try:
-        tmp.write_bytes(b"".join(line + b"\n" for line in keep))  # no header left: empty, the writer starts anew
+        with open(tmp, "xb") as fh:  # no header left: empty, the writer starts anew
+            fh.write(b"".join(line + b"\n" for line in keep))
         tmp.replace(path)
     except OSError as exc:  # a full disk: no half-written .tmp left behind, and the message names the table
         tmp.unlink(missing_ok=True)
