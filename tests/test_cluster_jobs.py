@@ -76,7 +76,7 @@ def _wait(path, proc, timeout=20):
 def test_the_job_script_asks_for_the_cluster_table(job):
     cfg, out, points, _ = job
     parent, child = points
-    text = point_script(cfg, out, child, start_of(out, child, points))
+    text = point_script(cfg, out, child, start_of(out, child))
     for line in ("#SBATCH --partition=p1", "#SBATCH --account=a1", "#SBATCH --mem=2G", "#SBATCH --cpus-per-task=3",
                  "#SBATCH --time=2:00:00", "#SBATCH --signal=B:USR1@120", "#SBATCH --requeue", "#SBATCH --qos=long",
                  "#SBATCH --kill-on-invalid-dep=yes", "export SETUP_RAN=1", "NUMBA_NUM_THREADS=3"):
@@ -91,7 +91,7 @@ def test_the_job_script_asks_for_the_cluster_table(job):
 def test_the_warning_checkpoints_and_requeues(job):
     cfg, out, points, fake = job
     p = points[0]
-    proc = _start(point_script(cfg, out, p, start_of(out, p, points)), out, fake)
+    proc = _start(point_script(cfg, out, p, start_of(out, p)), out, fake)
     _wait(fake / "args", proc)
     args = (fake / "args").read_text().split()
     assert args[:4] == ["run", f"jobs/{p.name}.toml", "--out", f"points/{p.name}"] and "--from" in args
@@ -103,7 +103,7 @@ def test_the_warning_checkpoints_and_requeues(job):
     # the requeued job resumes: the run directory has a checkpoint, so no --from
     (fake / "args").unlink()
     (out / "points" / p.name / "checkpoint.npz").write_bytes(b"")
-    proc = _start(point_script(cfg, out, p, start_of(out, p, points)), out, fake, SLURM_RESTART_COUNT="2")
+    proc = _start(point_script(cfg, out, p, start_of(out, p)), out, fake, SLURM_RESTART_COUNT="2")
     _wait(fake / "args", proc)
     assert "--from" not in (fake / "args").read_text()
     proc.send_signal(signal.SIGUSR1)  # the third warning with max_returns = 2: failed, not requeued again
@@ -116,12 +116,12 @@ def test_the_warning_checkpoints_and_requeues(job):
 def test_a_failed_run_leaves_its_marker_and_scancel_does_not(job):
     cfg, out, points, fake = job
     p = points[0]
-    proc = _start(point_script(cfg, out, p, start_of(out, p, points)), out, fake, FAKE_MODE="fail")
+    proc = _start(point_script(cfg, out, p, start_of(out, p)), out, fake, FAKE_MODE="fail")
     assert proc.wait(timeout=20) == 2
     assert (out / "jobs" / f"{p.name}.failed").read_text().strip() == "2"
     assert (out / "points" / p.name / "run.log").read_text().strip().splitlines()[-1] == "densesusp: error: boom"
     (fake / "args").unlink()
-    proc = _start(point_script(cfg, out, p, start_of(out, p, points)), out, fake)
+    proc = _start(point_script(cfg, out, p, start_of(out, p)), out, fake)
     _wait(fake / "args", proc)
     assert not (out / "jobs" / f"{p.name}.failed").exists()  # a new attempt clears the old marker
     proc.send_signal(signal.SIGTERM)  # scancel: stopped, neither failed nor requeued

@@ -229,7 +229,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
     n_done = 0
 
     def job(p: SweepPoint):
-        return p.config.to_toml(), str(out / schema.SWEEP_POINTS / p.name), str(start_of(out, p, points))
+        return p.config.to_toml(), str(out / schema.SWEEP_POINTS / p.name), str(start_of(out, p))
 
     def finished(name: str, outcome) -> None:
         nonlocal n_done
@@ -250,7 +250,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
     return rows
 
 
-def start_of(out: Path, point: SweepPoint, points: list[SweepPoint]) -> Path:
+def start_of(out: Path, point: SweepPoint) -> Path:
     """Where a point starts: its frictionless parent's end state (trajectory.gsd), else its prepared state."""
     if point.parent:
         return out / schema.SWEEP_POINTS / point.parent / schema.TRAJECTORY

@@ -230,7 +230,7 @@ def _submit_locked(config: RunConfig, out: Path, points: list[SweepPoint], log) 
             continue
         after = [live[p.parent]] if p.parent and p.parent in live else \
             [prep_job[p.prepared]] if not p.friction and p.prepared in prep_job else []
-        jid = submit_job(p.name, point_script(config, out, p, start_of(out, p, points)), after, p.config)
+        jid = submit_job(p.name, point_script(config, out, p, start_of(out, p)), after, p.config)
         live[p.name] = jid
         log(f"sweep: {p.name}: job {jid}" + (f" after {after[0]}" if after else ""))
     if not live:

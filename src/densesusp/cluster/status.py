@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import schema
 from ..engines.base import strain_reached
+from ..io.thermo import with_eta_r
 from ..rundir import RunDirectory
 
 STATES = ("done", "running", "queued", "waiting", "stopped", "held", "failed")
@@ -72,16 +73,7 @@ def progress(point_dir: Path, target: float) -> dict:
         start = 0.0
     reached = row["strain"] - start if "strain" in row else 0.0
     return {"strain_reached": reached, "target_strain": target,
-            "eta_r": eta_r_of(row)}
-
-
-def eta_r_of(row: dict) -> float:
-    """η_r of a thermo row: ``eta_r``, or an older table's ``viscosity_r`` or 1 + ``viscosity``."""
-    if "eta_r" in row:
-        return row["eta_r"]
-    if "viscosity_r" in row:
-        return row["viscosity_r"]
-    return 1.0 + row["viscosity"] if "viscosity" in row else float("nan")
+            "eta_r": float(with_eta_r(row).get("eta_r", float("nan")))}  # an older table's names read too
 
 
 def last_log_line(point_dir: Path, name: str = schema.RUN_LOG) -> str:
