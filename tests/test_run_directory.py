@@ -35,13 +35,18 @@ OUTPUTS = (schema.THERMO, schema.TRAJECTORY, schema.CHECKPOINT, schema.CONFIG, s
 def inputs(tmp_path_factory):
     d = tmp_path_factory.mktemp("rundir")
     (d / "run.toml").write_text(CONFIG)
-    st = fcc_lattice_state(108, 0.5, 1)
+    write_jittered_start(d / "start.gsd", 0.5)
+    return d
+
+
+def write_jittered_start(path, phi):
+    """A one-frame GSD of 108 spheres on a jittered fcc lattice at volume fraction ``phi``."""
+    st = fcc_lattice_state(108, phi, 1)
     st.positions += np.random.default_rng(2).normal(scale=0.02, size=st.positions.shape)
     st.box.wrap(st.positions)
-    w = TrajectoryWriter(d / "start.gsd")
+    w = TrajectoryWriter(path)
     w.write(st, 0.0)
     w.close()
-    return d
 
 
 def _argv(inputs, out, *extra):
@@ -239,12 +244,7 @@ sys.exit(cli.main(sys.argv[4:]))
 @pytest.fixture(scope="module")
 def bytes_inputs(inputs):
     (inputs / "bytes.toml").write_text(BYTES_TOML)
-    st = fcc_lattice_state(108, 0.55, 1)
-    st.positions += np.random.default_rng(2).normal(scale=0.02, size=st.positions.shape)
-    st.box.wrap(st.positions)
-    w = TrajectoryWriter(inputs / "dense.gsd")
-    w.write(st, 0.0)
-    w.close()
+    write_jittered_start(inputs / "dense.gsd", 0.55)
     return inputs
 
 
