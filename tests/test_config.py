@@ -126,6 +126,11 @@ RULE_CASES = {
     "strain_end_needs_strain": ({**STRESS, "shear.strain": 0.0},
                                 "shear.strain = 0 is not allowed with shear.mode = 'stress' and run.steps = 0"),
     "ranks_need_mpi_engine": ({"run.ranks": 2}, "run.ranks = 2 is not allowed with run.engine = 'native'"),
+    "fcc_start_is_one_size": ({"system.radii": [0.5, 0.7], "prepare.start": "fcc"},
+                              "prepare.start = 'fcc' is not allowed with system.radii = [0.5, 0.7]"),
+    "engine_runs_sizes": ({"system.polydispersity": 0.1},
+                          "system.polydispersity = 0.1 is not allowed with run.engine = 'native': spheres of several "
+                          "sizes are not yet supported by its force laws"),
 }
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from . import config_derived, config_rules, registry, schema
+from . import config_derived, config_rules, config_sizes, registry, schema
 from .config_limits import SORT_AUTO_MIN, sweep_timestep
 from .config_limits import warnings as _limit_warnings
 from .config_cluster import ClusterConfig
@@ -43,9 +43,22 @@ def _check(name: str, value: Any, ok: bool, allowed: str) -> None:
 
 @dataclass(frozen=True)
 class SystemConfig:
+    """N, φ (of the spheres' real volume), the seed, and the sizes (config_sizes.py; none given: every a = ½)."""
+
     n_particles: int = 2048
     volume_fraction: float = 0.54
     seed: int = 1
+    radii: list[float] = field(default_factory=list)  # discrete sizes, e.g. [0.5, 0.7] (d); empty: monodisperse
+    fractions: list[float] = field(default_factory=list)  # one per radius, summing to 1; empty: equal shares
+    fractions_by: str = "volume"  # or "number"
+    polydispersity: float = 0.0  # > 0: a size distribution, the radius's relative standard deviation
+    distribution: str = "normal"  # of the polydisperse radii: "normal" (truncated at 2 sigma) or "uniform"
+    mass_law: str = "fixed_density"  # m = (a / 0.5)^3; or "fixed_mass" (every m = 1)
+
+    @property
+    def polydisperse(self) -> bool:
+        """Whether the spheres have several sizes (``radii`` or ``polydispersity``)."""
+        return config_sizes.polydisperse(self)
 
     def validate(self) -> None:
         _check("system.n_particles", self.n_particles,
@@ -59,6 +72,7 @@ class SystemConfig:
                "suspensions are dense (0.3-0.6)")
         _check("system.seed", self.seed, isinstance(self.seed, int) and 0 <= self.seed < 2**63,
                "an integer in [0, 2^63)")
+        config_sizes.validate(self)
 
 
 @dataclass(frozen=True)

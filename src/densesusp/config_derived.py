@@ -1,7 +1,8 @@
 """The derived physics and run length of a :class:`~densesusp.config.RunConfig` (its properties call these), in
 reduced units d = m = kT_ref = 1, η0 in sqrt(m ε)/d², with the particle's size from model.py (a = RADIUS):
 
-    L  = (N π d³/6 / φ)^(1/3)                          (cubic box)
+    L  = (N π d³/6 / φ)^(1/3)                          (cubic box; with several sizes L = (Σ_i (4/3)π a_i³ / φ)^(1/3),
+                                                         the spheres' real volume: config_sizes.py)
     Pe = 6π η0 a³ γ̇_s / kT = (3/4) π γ̇_s            (a = 1/2, η0 = kT = 1)
     k_contact = 1e4 γ̇_s sqrt(m kT)/d                  (frictional contact stiffness, Mari et al.)
     steps = round(strain / (rate Δt))  or  round(cycles 2π / (ω Δt))   when ``run.steps = 0``
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from . import registry
+from . import config_sizes, registry
 from .model import DIAMETER, RADIUS
 
 CONTACT_STIFFNESS_PER_RATE = 1e4  # the paper's k = 1e4 γ̇ sqrt(m kT)/d (shared/MODEL.md, Mari et al.)
@@ -28,6 +29,8 @@ def _kT(config) -> float:
 def box_length(config) -> float:
     """The cubic box's edge L (d) holding ``system.n_particles`` spheres at ``system.volume_fraction``."""
     s = config.system
+    if s.polydisperse:
+        return (config_sizes.particle_volume(s) / s.volume_fraction) ** (1.0 / 3.0)
     return (s.n_particles * math.pi * DIAMETER**3 / 6.0 / s.volume_fraction) ** (1.0 / 3.0)
 
 

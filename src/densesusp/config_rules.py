@@ -15,11 +15,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import registry
+from . import config_sizes, registry
 from .config_limits import (IMPLICIT_FRICTION_DRIFT_DT_MAX, IMPLICIT_FRICTION_MIDPOINT_DT_MAX,
                             IMPLICIT_FRICTION_MIN_RATE, MAX_STEPS)
 from .errors import ConfigError
-from .model import INTERACTION_RANGE
+from .model import INTERACTION_RANGE, RADIUS
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,9 @@ def check(config, stage: str = "load") -> None:
 
 
 def _box(c) -> str | None:
-    box, minimum = c.box_length, 2.0 * (INTERACTION_RANGE + c.run.skin)
+    # the range of the largest pair: the monodisperse 1.5 d scaled by a_max / a (1 for one size)
+    reach = INTERACTION_RANGE * config_sizes.largest_radius(c.system) / RADIUS
+    box, minimum = c.box_length, 2.0 * (reach + c.run.skin)
     if box < minimum:
         return (f"system.n_particles = {c.system.n_particles!r} is not allowed: the box ({box:.3g} d at "
                 f"volume_fraction {c.system.volume_fraction}) must be at least twice the interaction range plus "
@@ -161,6 +163,19 @@ def _ends_by_positive_strain(c) -> str | None:
     return None
 
 
+def _fcc_one_size(c) -> str | None:
+    if c.prepare.start == "fcc" and c.system.polydisperse:
+        return (f"prepare.start = 'fcc' is not allowed with {config_sizes.key_of(c.system)}: an fcc lattice is for "
+                "spheres of one size; use prepare.start = 'random' (overlap-free by the real radii)")
+    return None
+
+
+def _sizes(c) -> str | None:
+    if not c.system.polydisperse:
+        return None
+    return registry.sizes_refusal(c.run.engine, c.run.integrator, config_sizes.key_of(c.system))
+
+
 def _ranks(c) -> str | None:
     r = c.run
     if r.ranks != 1 and not registry.capabilities(r.engine).ranks:
@@ -181,6 +196,8 @@ RULES: tuple[Rule, ...] = (
     Rule("implicit_friction_needs_drift", _implicit_friction_drift),
     Rule("at_most_max_steps", _max_steps),
     Rule("friction_at_rest_needs_stiffness", _friction_stiffness_at_rest),
+    Rule("fcc_start_is_one_size", _fcc_one_size),
+    Rule("engine_runs_sizes", _sizes, "run"),
     Rule("run_has_steps", _has_steps, "run"),
     Rule("run_has_samples", _samples, "run"),
     Rule("strain_end_needs_strain", _ends_by_positive_strain, "run"),

@@ -12,6 +12,10 @@ descent (U → 0 with a vanishing gradient) away from the d-criterion. Nothing o
 has to melt: a fcc start at φ = 0.54 melts at the preparation's kT = 300 (effective φ ≈ 0.49, at the hard-sphere
 freezing point) only over a time that grows with the box (docs/preparation.md).
 
+Spheres of several sizes (``radii``): the same descent with σ_ij = (1 + margin)(a_i + a_j) and U = Σ ½ (1 − r/σ_ij)²,
+until every centre distance is at least the pair's contact distance a_i + a_j; the box holds the real volume,
+L = (Σ_i (4/3)π a_i³ / φ)^(1/3). Without ``radii`` the monodisperse descent above runs unchanged.
+
 The forces are summed over a Verlet half list (engines/native/neighbors.py) in index order on one thread, so the
 result depends on (N, φ, seed) only, not on the thread count.
 """
@@ -61,14 +65,50 @@ def overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force):
     return energy, r_min
 
 
+@njit(cache=True)
+def overlap_forces_sized(pos, row_start, neighbors, lx, ly, lz, radii, scale, force):
+    """As :func:`overlap_forces` with σ_ij = ``scale`` (a_i + a_j); returns (U, smallest r / (a_i + a_j))."""
+    force[:] = 0.0
+    energy = 0.0
+    ratio_min = np.inf
+    n = pos.shape[0]
+    for i in range(n):
+        for q in range(row_start[i], row_start[i + 1]):
+            j = neighbors[q]
+            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2],
+                                          lx, ly, lz, 0.0)
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            contact = radii[i] + radii[j]
+            ratio_min = min(ratio_min, r / contact)
+            sigma = scale * contact
+            if r >= sigma or r == 0.0:
+                continue
+            x = 1.0 - r / sigma
+            energy += 0.5 * x * x
+            f = x / (sigma * r)
+            force[j, 0] += f * dx
+            force[j, 1] += f * dy
+            force[j, 2] += f * dz
+            force[i, 0] -= f * dx
+            force[i, 1] -= f * dy
+            force[i, 2] -= f * dz
+    return energy, ratio_min
+
+
 def random_nonoverlapping_state_positions(n_particles: int, volume_fraction: float, seed: int | list = 1,
-                                          margin: float = 0.02, max_iterations: int = 200_000):
-    """(box, positions in [0, L)) of ``n_particles`` random spheres at ``volume_fraction`` with every distance ≥ d.
+                                          margin: float = 0.02, max_iterations: int = 200_000, radii=None):
+    """(box, positions in [0, L)) of ``n_particles`` random spheres at ``volume_fraction`` with every distance ≥ d
+    (with ``radii``, N per-particle radii: every distance ≥ a_i + a_j, in the box of their real volume).
 
     ``seed``: numpy ``default_rng`` seed (an int, or a sequence such as [seed, attempt]).
     ``margin``: σ = (1 + margin) d; it is lowered where φ (1 + margin)³ would reach 0.62 (just below jamming).
     """
-    box = LeesEdwardsBox.cubic(n_particles, volume_fraction)
+    if radii is not None:
+        radii = np.ascontiguousarray(radii, dtype=np.float64)
+        length = ((4.0 / 3.0) * math.pi * float(np.sum(radii**3)) / volume_fraction) ** (1.0 / 3.0)
+        box = LeesEdwardsBox(length, length, length)
+    else:
+        box = LeesEdwardsBox.cubic(n_particles, volume_fraction)
     margin = min(margin, (0.62 / volume_fraction) ** (1.0 / 3.0) - 1.0)
     if margin <= 0.0:
         raise PreparationFailed(f"system.volume_fraction = {volume_fraction} is too dense for prepare.start = "
@@ -78,15 +118,20 @@ def random_nonoverlapping_state_positions(n_particles: int, volume_fraction: flo
     pos = rng.random((n_particles, 3)) * box.lengths
     vel = np.zeros_like(pos)
     force = np.zeros_like(pos)
-    reach = sigma + SKIN
+    reach = sigma * (1.0 if radii is None else 2.0 * float(radii.max())) + SKIN
     lx, ly, lz = box.lx, box.ly, box.lz
+
+    def evaluate():
+        if radii is None:
+            return overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force)
+        return overlap_forces_sized(pos, row_start, neighbors, lx, ly, lz, radii, sigma, force)
 
     def rebuild():
         box.wrap(pos)
         return (*build_half_list(pos, lx, ly, lz, 0.0, reach), pos.copy())
 
     row_start, neighbors, at_build = rebuild()
-    energy, r_min = overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force)
+    energy, r_min = evaluate()  # r_min: the smallest r / d (r / (a_i + a_j) with radii)
     dt, alpha, positive = FIRE_DT, FIRE_ALPHA, 0
     for it in range(max_iterations):
         if r_min >= 1.0:
@@ -112,6 +157,6 @@ def random_nonoverlapping_state_positions(n_particles: int, volume_fraction: flo
         moved = pos - at_build
         if 2.0 * math.sqrt(float((moved * moved).sum(axis=1).max())) > SKIN:
             row_start, neighbors, at_build = rebuild()
-        energy, r_min = overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force)
+        energy, r_min = evaluate()
     raise PreparationFailed(f"prepare: the random start of {n_particles} spheres at volume fraction "
                          f"{volume_fraction} still overlaps after {max_iterations} descent steps (U = {energy:.3g})")

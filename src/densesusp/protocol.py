@@ -17,6 +17,13 @@
    ``prepare.max_ordered_fraction``. Mean Steinhardt q6 (12 nearest neighbours; fcc 0.575, dense liquid ≈ 0.40)
    and the first g(r) peak are reported beside it. (A plain q6 > 0.45 cut is no crystal test here: a quenched
    dense liquid has ≈ 20 % of its particles above it, without any crystal.)
+
+Spheres of several sizes (config_sizes.py): the random start is overlap-free by the real radii (a_i + a_j), the
+particles carry their radii and masses. The melt and the quench run the native engine, which does not yet have
+the force laws of unequal spheres, so :func:`prepare` refuses them up front (one line naming the engine); with
+``prepare.melt_time = 0`` and ``prepare.quench_time = 0`` the preparation is the random start alone, with its
+amorphous check (which ignores the sizes: its neighbour ranges are in d). The fcc start is for one size
+(config_rules.py refuses it with sizes).
 """
 
 from __future__ import annotations
@@ -27,9 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
+from . import config_sizes, registry
 from .atomic import temporary
 from .config import RunConfig
-from .errors import PreparationFailed
+from .errors import ConfigError, PreparationFailed
 from .state import State, fcc_lattice_state, fcc_site_distance
 
 SOLID_Q_THRESHOLD = 0.7
@@ -71,9 +79,28 @@ def start_state(config: RunConfig, attempt: int = 0) -> State:
     from .packing import random_nonoverlapping_state_positions
 
     seed = sys_.seed if attempt == 0 else [sys_.seed, attempt]
-    box, positions, _ = random_nonoverlapping_state_positions(sys_.n_particles, sys_.volume_fraction, seed)
+    radii = masses = None
+    if sys_.polydisperse:  # the sizes of config_sizes.py, the same at every attempt
+        radii = config_sizes.particle_radii(sys_)
+        masses = config_sizes.particle_masses(sys_, radii)
+    box, positions, _ = random_nonoverlapping_state_positions(sys_.n_particles, sys_.volume_fraction, seed,
+                                                              radii=radii)
     zeros = np.zeros_like(positions)
-    return State(positions, zeros, zeros.copy(), box, seed=sys_.seed)
+    return State(positions, zeros, zeros.copy(), box, seed=sys_.seed, radii=radii, masses=masses)
+
+
+def _sizes_refusal(config: RunConfig) -> str | None:
+    """The one line refusing a melt or quench of spheres of several sizes (the stages' engine cannot run them)."""
+    p = config.prepare
+    stages = [name for name, t in (("melt_time", p.melt_time), ("quench_time", p.quench_time))
+              if int(round(t / p.timestep))]
+    if not (config.system.polydisperse and stages):
+        return None
+    refusal = registry.sizes_refusal("native", "verlet", config_sizes.key_of(config.system))
+    if refusal is None:
+        return None
+    return (f"prepare: {refusal.rstrip('.')}; the melt and quench run it: set "
+            + " and ".join(f"prepare.{k} = 0" for k in stages) + " for the random overlap-free start alone")
 
 
 def _stage(state: State, config: RunConfig, kT: float, duration: float, label: str, progress: bool) -> None:
@@ -139,6 +166,9 @@ def prepare(config: RunConfig, out_dir: str | Path | None = None, log=print, pro
     k-th from numpy's seed sequence [seed, k − 1]), so the result still depends on the config alone.
     """
     p = config.prepare
+    refusal = _sizes_refusal(config)
+    if refusal:
+        raise ConfigError(refusal)
     attempts = p.attempts if p.start == "random" else 1  # the fcc start is the same lattice every time
     for attempt in range(attempts):
         state, report = _attempt(config, attempt, log, progress)

@@ -19,7 +19,8 @@ integrator is called as ``Class(forces, run, dt, timestep_key)`` and follows
 :class:`densesusp.engines.native.integrators.Integrator`. Modules outside the package are found (and imported,
 once, at the first look-up) from the environment variable ``DENSESUSP_PLUGINS`` (module names separated by
 commas) and from the entry points of group ``densesusp.plugins`` (a module, or a callable called without
-arguments); importing the module registers what it defines. (A sweep's worker processes find plug-ins the same
+arguments); importing the module registers what it defines. Spheres of several sizes are run only by an engine
+(and integrator) declaring ``sizes`` (:func:`sizes_refusal`); none does yet. (A sweep's worker processes find plug-ins the same
 way: an engine registered only by a script's own call is not seen there.)
 """
 
@@ -47,7 +48,8 @@ class EngineCapabilities:
     threads: bool = False  # uses run.threads cores of its own process (a sweep shares the cores among points)
     ranks: bool = False  # runs on run.ranks > 1 MPI ranks
     compiles: bool = False  # compiles kernels at first use (the CLI says so before a run)
-    sizes: bool = False  # spheres of several sizes (none yet: the model is monodisperse)
+    sizes: bool = False  # spheres of several sizes (system.radii, system.polydispersity): its force laws take
+    # each pair's radii. No engine declares it yet (issue 30: the unequal-sphere pair laws come later)
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,7 @@ class IntegratorCapabilities:
     options: str | None = None  # the table ``[run.<options>]`` of its own options (the implicit step: "implicit")
     adaptive: bool = False  # chooses its Δt when its options say ``adaptive = true``: a run of run.steps = 0 ends
     # at shear.strain, and a run of whole oscillation cycles (fixed Δt) is refused
+    sizes: bool = False  # steps spheres of several sizes (per-particle mass, inertia, drag): none does yet
 
 
 @dataclass(frozen=True)
@@ -191,6 +194,21 @@ def check_config(config) -> None:
     if config.model.friction and not caps.friction:
         raise ConfigError(f"model.friction = true is not allowed with run.engine = {r.engine!r}: it has no "
                           "frictional contacts" + _who_runs("friction", True))
+
+
+def sizes_refusal(engine: str, integrator: str, what: str) -> str | None:
+    """The one line refusing spheres of several sizes (``what``: the key that asks for them) when ``engine`` or
+    its ``integrator`` does not declare ``sizes``; None when both do."""
+    caps = capabilities(engine)
+    entry = integrator_entry(engine, integrator)
+    if not caps.sizes:
+        return (f"{what} is not allowed with run.engine = {engine!r}: spheres of several sizes are not yet "
+                "supported by its force laws (the lubrication, Brownian, Yukawa and contact laws are those of equal "
+                "spheres; docs/model.md, Sizes)" + _who_runs("sizes", True))
+    if entry is not None and not entry.capabilities.sizes:
+        return (f"{what} is not allowed with run.integrator = {integrator!r} of run.engine = {engine!r}: it does "
+                "not yet step spheres of several sizes")
+    return None
 
 
 def _who_runs(capability: str, value) -> str:

@@ -42,6 +42,8 @@ SEED = f"{PREFIX}/seed"
 POSITION = f"particles/{PREFIX}/position"  # internal positions in [0, L), float64
 VELOCITY = f"particles/{PREFIX}/velocity"
 OMEGA = f"particles/{PREFIX}/omega"
+RADIUS = f"particles/{PREFIX}/radius"  # per-particle radius, float64 (frame 0; only when not every a = 1/2)
+MASS = f"particles/{PREFIX}/mass"  # per-particle mass, float64 (frame 0; with RADIUS)
 STRESS = f"particles/{PREFIX}/stress"  # N x 9, row-major, stress x volume
 STRESS_XZ_PREFIX = f"particles/{PREFIX}/stress_xz_"  # + force name: the xz split by force
 PARTICLE_PREFIX = f"particles/{PREFIX}/"

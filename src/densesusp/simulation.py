@@ -40,7 +40,7 @@ from .engines.base import make_engine, strain_reached  # noqa: F401  (strain_rea
 from .io.gsd import TrajectoryWriter, read_state
 from .io.thermo import ThermoWriter
 from .progress import Progress
-from .registry import capabilities
+from .registry import capabilities, sizes_refusal
 from .rundir import RunDirectory, with_filename
 from .shear import make_protocol
 from .state import State
@@ -306,7 +306,19 @@ def adopt_start(config: RunConfig, state: State, label: str, log, strict: bool =
     """The config with the start state's particle number and volume fraction (noted), or an InputError when the
     config cannot run that state. ``strict=False`` (a State handed in by code, e.g. an over-compressed test state):
     a state the config cannot describe runs with a note, the config unchanged. Either way the state is first
-    checked (:func:`densesusp.validation.check_state`: finite, in its box, no overlap deeper than the model's)."""
+    checked (:func:`densesusp.validation.check_state`: finite, in its box, no overlap deeper than the model's), and a
+    state of spheres of several sizes (or of a size or mass other than the model's) is refused by an engine that
+    does not declare ``sizes`` (none does yet)."""
+    if not state.uniform:
+        import numpy as np
+
+        diameters = np.unique(2.0 * state.radii)
+        shown = ", ".join(f"{d:.4g}" for d in diameters[:4]) + (", ..." if len(diameters) > 4 else "")
+        refusal = sizes_refusal(config.run.engine, config.run.integrator,
+                                f"{label}: a state of spheres of {len(diameters)} size(s) (particles.diameter "
+                                f"{shown}; masses {state.masses.min():.4g} to {state.masses.max():.4g})")
+        if refusal:
+            raise InputError(refusal)
     check_state(state, label, friction=config.model.friction)
     n, phi = state.n, state.volume_fraction
     sys_ = config.system

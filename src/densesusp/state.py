@@ -4,6 +4,12 @@ Positions are internal box coordinates in ``[0, L)`` (origin at the lower corner
 ``v`` and angular velocities ``ω`` are lab-frame (not peculiar). Contact history (friction) is a list of pairs
 ``(i, j)`` with i < j and their tangential spring ``s`` (shared/MODEL.md, Forces 5). The Brownian noise is a
 counter-based hash of (seed, step, particle or pair), so (seed, step) is the whole RNG state.
+
+Sizes (config_sizes.py, docs/model.md): ``radii`` and ``masses`` per particle (None given: every a = ½, m = 1, the
+monodisperse model), the moment of inertia I = (2/5) m a² (:attr:`State.inertia`) and the volume fraction of the
+real volumes, φ = Σ_i (4/3)π a_i³ / V. A checkpoint holds ``radii`` and ``masses`` only when they are not the
+monodisperse ones, so a monodisperse checkpoint keeps its bytes, and one without them reads as monodisperse.
+:func:`size_types` names one particle type per size (GSD ``particles.types``, OVITO's colours).
 """
 
 from __future__ import annotations
@@ -18,8 +24,10 @@ import numpy as np
 from .atomic import temporary
 from .box import LeesEdwardsBox
 from .errors import InputError
+from .model import MASS, RADIUS
 
 CHECKPOINT_VERSION = 1
+MAX_SIZE_TYPES = 26  # more distinct radii than this (a size distribution) are one type "A" with their diameters
 
 
 @dataclass
@@ -34,6 +42,8 @@ class State:
     contact_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     contact_springs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     shear_rate: float = 0.0  # the rate the velocities were advanced under (0 for a state prepared at rest)
+    radii: np.ndarray | None = None  # per particle (d); None: every a = RADIUS
+    masses: np.ndarray | None = None  # per particle; None: every m = MASS
 
     def __post_init__(self):
         n = len(self.positions)
@@ -42,6 +52,16 @@ class State:
             if arr.shape != (n, 3):
                 raise InputError(f"state.{name} has shape {arr.shape}, which is not allowed: ({n}, 3), one row per "
                                  "particle")
+            setattr(self, name, arr)
+        for name, default in (("radii", RADIUS), ("masses", MASS)):
+            value = getattr(self, name)
+            arr = np.full(n, default) if value is None else np.array(value, dtype=np.float64).reshape(-1)
+            if arr.shape != (n,):
+                raise InputError(f"state.{name} has shape {arr.shape}, which is not allowed: ({n},), one value per "
+                                 "particle")
+            if not np.all(np.isfinite(arr) & (arr > 0)):
+                i = int(np.flatnonzero(~(np.isfinite(arr) & (arr > 0)))[0])
+                raise InputError(f"state.{name} of particle {i} is {float(arr[i])!r}, which is not allowed: finite and > 0")
             setattr(self, name, arr)
         self.contact_pairs = np.ascontiguousarray(self.contact_pairs, dtype=np.int64).reshape(-1, 2)
         self.contact_springs = np.ascontiguousarray(self.contact_springs, dtype=np.float64).reshape(-1, 3)
@@ -55,8 +75,26 @@ class State:
         return self.box.strain
 
     @property
+    def uniform(self) -> bool:
+        """Every sphere the model's one size and mass (a = ½, m = 1): the monodisperse suspension."""
+        return bool(np.all(self.radii == RADIUS) and np.all(self.masses == MASS))
+
+    @property
+    def polydisperse(self) -> bool:
+        """Spheres of several radii."""
+        return bool(len(self.radii) and np.any(self.radii != self.radii[0]))
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """I_i = (2/5) m_i a_i² (0.1 for the model's sphere)."""
+        return 0.4 * self.masses * self.radii**2
+
+    @property
     def volume_fraction(self) -> float:
-        return self.n * np.pi / 6.0 / self.box.volume
+        """φ = Σ_i (4/3)π a_i³ / V (N π/6 / V, the old expression, when every a = ½)."""
+        if np.all(self.radii == RADIUS):
+            return self.n * np.pi / 6.0 / self.box.volume
+        return float((4.0 / 3.0) * np.pi * np.sum(self.radii**3) / self.box.volume)
 
     def impose_shear_rate(self, rate: float) -> None:
         """Switch the state to shear rate ``rate`` by adding the change of the affine flow, u∞ = γ̇ z x̂ and
@@ -71,7 +109,7 @@ class State:
         return State(self.positions.copy(), self.velocities.copy(), self.omegas.copy(),
                      LeesEdwardsBox(self.box.lx, self.box.ly, self.box.lz, self.box.strain),
                      self.step, self.time, self.seed, self.contact_pairs.copy(), self.contact_springs.copy(),
-                     self.shear_rate)
+                     self.shear_rate, self.radii.copy(), self.masses.copy())
 
     def check_finite(self) -> None:
         for name in ("positions", "velocities", "omegas"):
@@ -92,6 +130,8 @@ class State:
             contact_pairs=self.contact_pairs, contact_springs=self.contact_springs,
             shear_rate=np.float64(self.shear_rate),
         )
+        if not self.uniform:  # a monodisperse checkpoint keeps its bytes
+            payload.update(radii=self.radii, masses=self.masses)
         for key, value in (extra or {}).items():
             payload[f"extra_{key}"] = np.asarray(value)
         try:
@@ -117,7 +157,10 @@ class State:
                 return cls(data["positions"], data["velocities"], data["omegas"],
                            LeesEdwardsBox(float(lx), float(ly), float(lz), float(data["strain"])),
                            int(data["step"]), float(data["time"]), int(data["seed"]),
-                           data["contact_pairs"], data["contact_springs"], float(data["shear_rate"]) if "shear_rate" in data.files else 0.0)
+                           data["contact_pairs"], data["contact_springs"],
+                           float(data["shear_rate"]) if "shear_rate" in data.files else 0.0,
+                           data["radii"] if "radii" in data.files else None,  # older checkpoints: monodisperse
+                           data["masses"] if "masses" in data.files else None)
         except InputError:
             raise
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
@@ -128,6 +171,16 @@ class State:
     def load_extra(path: str | Path) -> dict:
         with np.load(path) as data:
             return {k[len("extra_"):]: data[k] for k in data.files if k.startswith("extra_")}
+
+
+def size_types(radii) -> tuple[list[str], np.ndarray]:
+    """(type names, typeid per particle): one type per distinct radius in increasing size ("A", "B", ...), or one
+    type "A" when there are more than :data:`MAX_SIZE_TYPES` (a size distribution: the diameters tell them)."""
+    radii = np.asarray(radii, dtype=np.float64)
+    sizes, typeid = np.unique(radii, return_inverse=True)
+    if len(sizes) > MAX_SIZE_TYPES or len(sizes) == 0:
+        return ["A"], np.zeros(len(radii), dtype=np.uint32)
+    return [chr(ord("A") + k) for k in range(len(sizes))], typeid.astype(np.uint32).reshape(-1)
 
 
 def _write_npz(fh, arrays: dict) -> None:

@@ -14,10 +14,12 @@ preparation or the Python API; whatever its source, :func:`check_state` refuses,
   ``δ_max`` = :data:`MAX_OVERLAP_FRICTION` (0.35 d: frictional contacts reach 9–14 % at γ̇ = 10, shared/MODEL.md,
   Forces 5, and up to 16–21 % at high stress, docs/validation.md) or :data:`MAX_OVERLAP` without friction (0.1 d:
   the Yukawa force A e^(κδ) is then already 2e7 kT/d; deeper, the first step blows up and would be blamed on the
-  timestep).
+  timestep). With spheres of several sizes the contact distance is the pair's a_i + a_j and the overlap is
+  relative to it: refused when r < (1 − δ_max)(a_i + a_j) (the same test for a = ½).
 
-:func:`check_frame_attributes` refuses what a GSD frame can hold but densesusp does not model (diameters other
-than 1, several particle types, a 2D system), and :func:`check_points` / :func:`check_lengths` the arrays and
+:func:`check_frame_attributes` refuses what a GSD frame can hold but densesusp does not model (diameters that are
+not finite and positive, several particle types in use that all have one diameter: sizes are told by
+``particles.diameter``, a 2D system), and :func:`check_points` / :func:`check_lengths` the arrays and
 boxes of the analysis API. Overlaps are found with a k-d tree (scipy) over the particles and their Lees–Edwards
 images across the z faces, so the search is exact at any strain.
 """
@@ -27,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
+from .model import RADIUS
 
 MAX_OVERLAP = 0.1  # d, without friction
 MAX_OVERLAP_FRICTION = 0.35  # d, with frictional contacts (stress control at phi = 0.58 reaches 21 %)
@@ -64,24 +67,27 @@ def check_points(points, what: str, name: str = "position of particle", allow_em
 
 
 def check_frame_attributes(frame, what: str) -> None:
-    """A ``gsd.hoomd.Frame`` densesusp can model: 3D, one particle type, diameter 1."""
+    """A ``gsd.hoomd.Frame`` densesusp can model: 3D, finite positive diameters (the sizes), and several types in
+    use only where the diameters tell them apart."""
     dims = int(getattr(frame.configuration, "dimensions", 3) or 3)
     if dims != 3:
         raise InputError(f"{what}: configuration.dimensions = {dims} is not allowed: densesusp models 3D "
                          "suspensions only")
+    diameter = getattr(frame.particles, "diameter", None)
+    d = np.ones(0) if diameter is None else np.asarray(diameter, dtype=np.float64).reshape(-1)
+    if len(d):
+        bad = np.flatnonzero(~(np.isfinite(d) & (d > 0)))
+        if len(bad):
+            i = int(bad[0])
+            raise InputError(f"{what}: particles.diameter of particle {i} is {d[i]:g} ({len(bad)} such particles) "
+                             "is not allowed: finite and > 0 (lengths in units of the reference diameter d = 1)")
     types = list(getattr(frame.particles, "types", None) or ["A"])
     typeid = getattr(frame.particles, "typeid", None)
     if len(types) > 1 and typeid is not None and len(np.unique(typeid)) > 1:
-        raise InputError(f"{what}: particles.types = {types} with {len(np.unique(typeid))} types in use is not "
-                         "allowed: densesusp models one kind of sphere (every particle the same)")
-    diameter = getattr(frame.particles, "diameter", None)
-    if diameter is not None and len(diameter):
-        d = np.asarray(diameter, dtype=np.float64)
-        bad = np.flatnonzero(~(np.abs(d - 1.0) <= DIAMETER_TOLERANCE))
-        if len(bad):
-            i = int(bad[0])
-            raise InputError(f"{what}: particles.diameter of particle {i} is {d[i]:g} ({len(bad)} particles not "
-                             "1) is not allowed: densesusp models spheres of diameter d = 1 (lengths in units of d)")
+        if not len(d) or np.ptp(d) <= DIAMETER_TOLERANCE:
+            raise InputError(f"{what}: particles.types = {types} with {len(np.unique(typeid))} types in use, all of "
+                             "one diameter, is not allowed: densesusp tells kinds of sphere by their size alone; "
+                             "give each type its particles.diameter")
 
 
 def check_state(state, what: str, friction: bool | None = None) -> None:
@@ -124,8 +130,10 @@ def check_state(state, what: str, friction: bool | None = None) -> None:
         state.positions[rows], state.velocities[rows] = pos, vel
     _check_contacts(state, what)
     if friction is not None:
+        radii = getattr(state, "radii", None)
         check_overlaps(state.positions, box, what, MAX_OVERLAP_FRICTION if friction else MAX_OVERLAP,
-                       "with friction" if friction else "without friction")
+                       "with friction" if friction else "without friction",
+                       radii=None if radii is None or np.all(radii == RADIUS) else radii)
 
 
 def _check_contacts(state, what: str) -> None:
@@ -144,8 +152,20 @@ def _check_contacts(state, what: str) -> None:
         raise InputError(f"{what}: the spring of contact pair {k} is {springs[k].tolist()}, not finite")
 
 
-def check_overlaps(positions: np.ndarray, box, what: str, max_overlap: float, model: str = "") -> None:
-    """Refuse two spheres whose centre distance is below ``1 − max_overlap`` (internal positions in [0, L))."""
+def check_overlaps(positions: np.ndarray, box, what: str, max_overlap: float, model: str = "",
+                   radii=None) -> None:
+    """Refuse two spheres whose centre distance is below ``1 − max_overlap`` (internal positions in [0, L)); with
+    ``radii`` (N), below ``(1 − max_overlap)(a_i + a_j)``."""
+    if radii is not None:
+        pair = deepest_sized_pair(positions, box, radii, 1.0 - max_overlap)
+        if pair is None:
+            return
+        i, j, r = pair
+        contact = float(radii[i] + radii[j])
+        raise InputError(f"{what}: particles {i} and {j} (radii {radii[i]:g}, {radii[j]:g}) overlap by "
+                         f"{1.0 - r / contact:.3g} of their contact distance {contact:.4g} d (centre distance "
+                         f"{r:.3g} d); the model {model + ' ' if model else ''}allows overlaps up to {max_overlap:g} "
+                         "of it: give a state without such overlaps (densesusp prepare builds one)")
     pair = deepest_pair(positions, box, 1.0 - max_overlap)
     if pair is None:
         return
@@ -157,6 +177,33 @@ def check_overlaps(positions: np.ndarray, box, what: str, max_overlap: float, mo
 
 def deepest_pair(positions: np.ndarray, box, cutoff: float):
     """(i, j, r) of the closest pair with centre distance r < ``cutoff`` under Lees–Edwards images, or None."""
+    found = close_pairs(positions, box, cutoff)
+    if found is None:
+        return None
+    a, b, r = found
+    k = int(np.argmin(r))
+    i, j = sorted((int(a[k]), int(b[k])))
+    return i, j, float(r[k])
+
+
+def deepest_sized_pair(positions: np.ndarray, box, radii, ratio: float):
+    """(i, j, r) of the pair with the smallest r / (a_i + a_j) below ``ratio``, or None."""
+    radii = np.asarray(radii, dtype=np.float64)
+    found = close_pairs(positions, box, ratio * 2.0 * float(radii.max()))
+    if found is None:
+        return None
+    a, b, r = found
+    scaled = r / (radii[a] + radii[b])
+    k = int(np.argmin(scaled))
+    if scaled[k] >= ratio:
+        return None
+    i, j = sorted((int(a[k]), int(b[k])))
+    return i, j, float(r[k])
+
+
+def close_pairs(positions: np.ndarray, box, cutoff: float):
+    """(i, j, r) arrays of the pairs (each once) with centre distance r < ``cutoff`` under Lees–Edwards images, or
+    None (a k-d tree over the particles and their images across the z faces)."""
     from scipy.spatial import cKDTree
 
     n = len(positions)
@@ -187,7 +234,4 @@ def deepest_pair(positions: np.ndarray, box, cutoff: float):
     d = pts[found[:, 1]] - pts[found[:, 0]]
     d[:, 0] -= lx * np.round(d[:, 0] / lx)
     d[:, 1] -= ly * np.round(d[:, 1] / ly)
-    r = np.sqrt(np.einsum("ij,ij->i", d, d))
-    k = int(np.argmin(r))
-    i, j = sorted((int(a[k]), int(b[k])))
-    return i, j, float(r[k])
+    return a, b, np.sqrt(np.einsum("ij,ij->i", d, d))

@@ -17,6 +17,12 @@ file's bytes are a function of its frames: :class:`TrajectoryWriter` resuming at
 up to it the same way, and the resumed file is byte-identical to an uninterrupted run's (gsd's index and name
 blocks grow with the write history, which the rewrite replays).
 
+Spheres of several sizes (or masses other than 1): frame 0 holds ``particles/diameter`` = 2 a_i, one type per size
+(``particles/types`` "A", "B", ... in increasing radius, ``typeid``: OVITO colours and scales them; a size
+distribution is one type "A"), ``particles/mass`` and ``moment_inertia`` (2/5) m a² whatever the frame groups, and
+the exact float64 ``log/particles/densesusp/radius`` and ``.../mass``, which :func:`state_from_frame` reads back (a
+file without them: its diameters and masses, HOOMD's defaults 1). A monodisperse frame is written as before.
+
 Files of earlier versions left the bond chunks out of a frame without contacts; the reader reads such a frame as
 having none (with one note per file) where gsd would raise KeyError or hand it frame 0's contacts.
 """
@@ -35,7 +41,7 @@ from .. import schema
 from ..atomic import temporary
 from ..box import LeesEdwardsBox
 from ..errors import InputError
-from ..state import State
+from ..state import State, size_types
 from ..validation import check_frame_attributes
 
 PREFIX = schema.PREFIX
@@ -135,14 +141,24 @@ def frame_chunks(state: State, rate: float, particle: dict | None = None, contac
         schema.SEED: np.array([state.seed], dtype=np.int64),
         schema.POSITION: np.ascontiguousarray(state.positions, dtype=np.float64),
     }
+    sized = first and not state.uniform
     if first:
         c["configuration/dimensions"] = np.array([3], dtype=np.uint8)
         c["particles/types"] = _types(["A"])
         c["particles/typeid"] = np.zeros(n, dtype=np.uint32)
         c["particles/diameter"] = np.ones(n, dtype=np.float32)
+    if sized:  # the sizes (module docstring): constant, so in frame 0 only
+        names, typeid = size_types(state.radii)
+        c["particles/types"] = _types(names)
+        c["particles/typeid"] = typeid
+        c["particles/diameter"] = (2.0 * state.radii).astype(np.float32)
+        c["particles/mass"] = state.masses.astype(np.float32)
+        c["particles/moment_inertia"] = np.repeat(state.inertia[:, None], 3, axis=1).astype(np.float32)
+        log[schema.RADIUS] = np.ascontiguousarray(state.radii, dtype=np.float64)
+        log[schema.MASS] = np.ascontiguousarray(state.masses, dtype=np.float64)
     if "velocities" in groups:
         c["particles/velocity"] = state.velocities.astype(np.float32)
-        if first:
+        if first and not sized:
             c["particles/mass"] = np.ones(n, dtype=np.float32)
             c["particles/moment_inertia"] = np.full((n, 3), 0.1, dtype=np.float32)
         log[schema.VELOCITY] = np.ascontiguousarray(state.velocities, dtype=np.float64)
@@ -275,14 +291,36 @@ def state_from_frame(frame) -> State:
     if nb and schema.SPRING in log:  # the contact history of a friction run (exact restarts)
         pairs = np.array(frame.bonds.group, dtype=np.int64).reshape(nb, 2)
         springs = np.array(log[schema.SPRING], dtype=np.float64).reshape(nb, 3)
+    radii, masses = frame_sizes(frame)
     return State(pos, vel.reshape(n, 3), omg.reshape(n, 3), box, int(frame.configuration.step), time, seed,
-                 pairs, springs,
-                 shear_rate=rate)
+                 pairs, springs, shear_rate=rate, radii=radii, masses=masses)
+
+
+def frame_sizes(frame):
+    """(radii, masses) of a GSD frame: the float64 logs of our files, else ``particles.diameter`` / 2 and
+    ``particles.mass``; None for each that is the monodisperse one (every d = 1, every m = 1)."""
+    log, n = frame.log, int(frame.particles.N)
+    if schema.RADIUS in log:
+        radii = np.array(log[schema.RADIUS], dtype=np.float64).reshape(n)
+    else:
+        d = getattr(frame.particles, "diameter", None)
+        radii = None if d is None else 0.5 * np.asarray(d, dtype=np.float64).reshape(-1)
+    if schema.MASS in log:
+        masses = np.array(log[schema.MASS], dtype=np.float64).reshape(n)
+    else:
+        m = getattr(frame.particles, "mass", None)
+        masses = None if m is None else np.asarray(m, dtype=np.float64).reshape(-1)
+    if radii is not None and (len(radii) != n or np.all(radii == 0.5)):
+        radii = None
+    if masses is not None and (len(masses) != n or np.all(masses == 1.0)):
+        masses = None
+    return radii, masses
 
 
 def read_state(path: str | Path, frame: int = -1, what: str = "trajectory") -> State:
-    """The State of frame ``frame`` (default the last) of a GSD file; a file that is no usable state (or holds what
-    densesusp does not model: diameters other than 1, several types, 2D) is an InputError naming it."""
+    """The State of frame ``frame`` (default the last) of a GSD file, with its sizes; a file that is no usable state
+    (or holds what densesusp does not model: diameters that are not finite and positive, several types of one
+    diameter, 2D) is an InputError naming it."""
     with open_gsd(path, what) as f:
         gsd_frame = read_gsd_frame(f, frame, path, what)
         check_frame_attributes(gsd_frame, f"{what} {str(path)!r}")
