@@ -1,8 +1,8 @@
 """The derived physics and run length of a :class:`~densesusp.config.RunConfig` (its properties call these), in
 reduced units d = m = kT_ref = 1, η0 in sqrt(m ε)/d², with the particle's size from model.py (a = RADIUS):
 
-    L  = (N π d³/6 / φ)^(1/3)                          (cubic box; with several sizes L = (Σ_i (4/3)π a_i³ / φ)^(1/3),
-                                                         the spheres' real volume: config_sizes.py)
+    L  = (N π d³/6 / φ)^(1/3)                          (cubic box; with several sizes
+    L  = (Σ_i (4/3)π a_i³ / φ)^(1/3)                   the spheres' real volume: config_sizes.py)
     Pe = 6π η0 a³ γ̇_s / kT = (3/4) π γ̇_s            (a = 1/2, η0 = kT = 1)
     k_contact = 1e4 γ̇_s sqrt(m kT)/d                  (frictional contact stiffness, Mari et al.)
     steps = round(strain / (rate Δt))  or  round(cycles 2π / (ω Δt))   when ``run.steps = 0``

@@ -19,9 +19,9 @@ integrator is called as ``Class(forces, run, dt, timestep_key)`` and follows
 :class:`densesusp.engines.native.integrators.Integrator`. Modules outside the package are found (and imported,
 once, at the first look-up) from the environment variable ``DENSESUSP_PLUGINS`` (module names separated by
 commas) and from the entry points of group ``densesusp.plugins`` (a module, or a callable called without
-arguments); importing the module registers what it defines. Spheres of several sizes are run only by an engine
-(and integrator) declaring ``sizes`` (:func:`sizes_refusal`); none does yet. (A sweep's worker processes find plug-ins the same
-way: an engine registered only by a script's own call is not seen there.)
+arguments); importing the module registers what it defines. (A sweep's worker processes find plug-ins the same
+way: an engine registered only by a script's own call is not seen there.) Spheres of several sizes are run only
+by an engine (and integrator) declaring ``sizes`` (:func:`sizes_refusal`); none does yet.
 """
 
 from __future__ import annotations

@@ -61,7 +61,8 @@ class State:
                                  "particle")
             if not np.all(np.isfinite(arr) & (arr > 0)):
                 i = int(np.flatnonzero(~(np.isfinite(arr) & (arr > 0)))[0])
-                raise InputError(f"state.{name} of particle {i} is {float(arr[i])!r}, which is not allowed: finite and > 0")
+                raise InputError(f"state.{name} of particle {i} is {float(arr[i])!r}, which is not allowed: finite "
+                                 "and > 0")
             setattr(self, name, arr)
         self.contact_pairs = np.ascontiguousarray(self.contact_pairs, dtype=np.int64).reshape(-1, 2)
         self.contact_springs = np.ascontiguousarray(self.contact_springs, dtype=np.float64).reshape(-1, 3)

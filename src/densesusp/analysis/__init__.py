@@ -15,7 +15,8 @@ _WHERE = {
     "LayerBondOrder": "bond_order", "ContactNetwork": "contacts", "LayerDomains": "domains", "DensityProfile": "density",
     "Frame": "frame", "frame_from_gsd": "frame", "read_frames": "frame", "LocalVolumeFraction": "local_density",
     "histogram_modes": "local_density",
-    "RDF3D": "pair_correlation", "InLayerRDF": "pair_correlation", "Rheology": "rheology",
+    "RDF3D": "pair_correlation", "InLayerRDF": "pair_correlation", "PartialRDF": "pair_correlation",
+    "Rheology": "rheology",
     "block_average": "rheology", "read_thermo": "rheology", "steady_state_start": "rheology",
     "steady_window": "rheology", "steady_test": "steady", "steady_viscosity": "steady",
     "SteinhardtOrder": "steinhardt", "StressLocalisation": "stress", "TimeAveragedStress": "stress",
@@ -39,7 +40,8 @@ def analyze(*args, **kwargs):
 
 
 __all__ = [
-    "Compute", "TrajectoryAnalysis", "as_frame", "Frame", "frame_from_gsd", "read_frames", "DensityProfile", "InLayerRDF", "RDF3D", "LayerBondOrder",
+    "Compute", "TrajectoryAnalysis", "as_frame", "Frame", "frame_from_gsd", "read_frames", "DensityProfile", "InLayerRDF",
+    "RDF3D", "PartialRDF", "LayerBondOrder",
     "LocalVolumeFraction", "StructureFactor", "StressLocalisation", "TimeAveragedStress", "ContactNetwork",
     "SteinhardtOrder", "LayerDomains", "histogram_modes",
     "STEINHARDT_REFERENCE", "Rheology", "read_thermo", "block_average", "steady_state_start", "analyze",

@@ -1,7 +1,9 @@
 """Contact network: clusters, the largest cluster, and percolation across periodic and Lees–Edwards images.
 
 Particles in contact (frictional contacts from the trajectory, or pairs closer than ``contact_distance``) are
-the edges of a graph; clusters are its connected components (scipy.sparse.csgraph).
+the edges of a graph; clusters are its connected components (scipy.sparse.csgraph). With sizes (a frame with
+``radii``) ``contact_distance`` is in units of each pair's contact distance: i and j touch when
+r_ij < contact_distance (a_i + a_j), which is r < contact_distance for spheres of d = 1.
 
 Percolation. Each edge (i, j) carries the lattice image ``k_ij = (k_x, k_y, k_z)`` (integers) that takes j's
 stored position to the image nearest i: ``r_j + k_x a1 + k_y a2 + k_z a3 − r_i`` is the minimum-image
@@ -118,7 +120,8 @@ class ContactNetwork(Compute):
     Parameters
     ----------
     contact_distance: when the frame carries no contacts, pairs with r < contact_distance are in contact
-        (default 1.0 = d, touching or overlapping spheres); None requires contacts in the frame.
+        (default 1.0 = d, touching or overlapping spheres; with sizes r < contact_distance (a_i + a_j)); None
+        requires contacts in the frame.
     """
 
     pairs = Result("Contact pairs (Nb, 2).")
@@ -153,8 +156,13 @@ class ContactNetwork(Compute):
             if self.contact_distance is None:
                 raise InputError("ContactNetwork: the frame has no contacts and contact_distance is None: give "
                                  "contact_distance (pairs closer than it touch) or a frame written with contacts")
-            pl = sphere_pairs(frame, float(self.contact_distance))
-            keep = pl.i < pl.j
+            c = float(self.contact_distance)
+            if frame.radii is None:
+                pl = sphere_pairs(frame, c)
+                keep = pl.i < pl.j
+            else:  # size-aware: within c (a_i + a_j), searched out to the largest pair's
+                pl = sphere_pairs(frame, c * 2.0 * float(frame.radii.max()))
+                keep = (pl.i < pl.j) & (pl.r < c * (frame.radii[pl.i] + frame.radii[pl.j]))
             contacts = np.stack([pl.i[keep], pl.j[keep]], axis=1)
         contacts = np.asarray(contacts, dtype=np.int64).reshape(-1, 2)
         contacts = contacts[contacts[:, 0] != contacts[:, 1]]

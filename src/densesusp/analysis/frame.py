@@ -11,6 +11,11 @@ accumulated strain ``log/densesusp/strain``; files from other tools fall back to
 (centred box) and strain = tilt factor. Box conventions are validated on read: only an xz tilt (any value: a
 tilt outside ``[-Lx/(2Lz), Lx/(2Lz)]`` is reduced), positions inside the box. Files are opened by the one GSD
 reader, :func:`densesusp.io.gsd.open_gsd`.
+
+Sizes (docs/model.md, Sizes): ``radii`` per particle (None: every a = ½) and ``typeid`` / ``types`` (None: one
+type), read from ``log/particles/densesusp/radius`` or ``particles.diameter`` / 2 and ``particles.typeid`` /
+``types``; :attr:`Frame.volume_fraction` is then Σ_i (4/3)π a_i³ / V, and :attr:`Frame.species` the type of each
+particle the per-species analyses (partial g(r)) group by.
 """
 
 from __future__ import annotations
@@ -46,6 +51,9 @@ class Frame:
     normal_force: np.ndarray | None = None  # Nb
     tangential_force: np.ndarray | None = None  # Nb (magnitude) or Nb×3
     sliding: np.ndarray | None = None  # Nb bool
+    radii: np.ndarray | None = None  # N (d); None: every a = 1/2
+    typeid: np.ndarray | None = None  # N type index; None: one type
+    types: list[str] | None = None  # the type names (typeid indexes them)
 
     def __post_init__(self):
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float64).reshape(-1, 3)
@@ -59,6 +67,16 @@ class Frame:
         self.stress_xz_parts = {
             k: np.ascontiguousarray(v, dtype=np.float64).reshape(n) for k, v in self.stress_xz_parts.items()
         }
+        if self.radii is not None:
+            self.radii = np.ascontiguousarray(self.radii, dtype=np.float64).reshape(-1)
+            if len(self.radii) != n or not np.all(np.isfinite(self.radii) & (self.radii > 0)):
+                raise InputError(f"frame.radii: {n} finite radii > 0 are needed (one per particle)")
+            if np.all(self.radii == 0.5):
+                self.radii = None  # the monodisperse frame: every result as before
+        if self.typeid is not None:
+            self.typeid = np.ascontiguousarray(self.typeid, dtype=np.int64).reshape(-1)
+            if len(self.typeid) != n or (n and self.typeid.min() < 0):
+                raise InputError(f"frame.typeid: {n} type indices >= 0 are needed (one per particle)")
         if self.contacts is not None:
             self.contacts = np.ascontiguousarray(self.contacts, dtype=np.int64).reshape(-1, 2)
             if len(self.contacts) and (self.contacts.min() < 0 or self.contacts.max() >= n):
@@ -76,8 +94,30 @@ class Frame:
 
     @property
     def volume_fraction(self) -> float:
-        """φ = N (π/6) d³ / V with d = 1."""
-        return self.n * np.pi / 6.0 / self.box.volume
+        """φ = N (π/6) d³ / V with d = 1; with sizes Σ_i (4/3)π a_i³ / V."""
+        if self.radii is None:
+            return self.n * np.pi / 6.0 / self.box.volume
+        return float((4.0 / 3.0) * np.pi * np.sum(self.radii**3) / self.box.volume)
+
+    @property
+    def radius(self) -> np.ndarray:
+        """Each particle's radius (½ for all when the frame has no sizes)."""
+        return np.full(self.n, 0.5) if self.radii is None else self.radii
+
+    @property
+    def species(self) -> tuple[list[str], np.ndarray]:
+        """(names, index per particle) of the particle kinds: the frame's types when several are in use, else one
+        kind per distinct radius (up to 26, "A", "B", ... by size), else one kind "A"."""
+        if self.typeid is not None and len(np.unique(self.typeid)) > 1:
+            k = int(self.typeid.max()) + 1
+            names = list(self.types or [])[:k]
+            names += [str(t) for t in range(len(names), k)]
+            return names, self.typeid
+        if self.radii is not None:
+            sizes, inverse = np.unique(self.radii, return_inverse=True)
+            if len(sizes) <= 26:
+                return [chr(ord("A") + k) for k in range(len(sizes))], inverse.reshape(-1).astype(np.int64)
+        return ["A"], np.zeros(self.n, dtype=np.int64)
 
     @property
     def sigma_xz(self) -> np.ndarray | None:
@@ -123,11 +163,14 @@ class Frame:
         normal_force=None,
         tangential_force=None,
         sliding=None,
+        radii=None,
+        typeid=None,
+        types=None,
     ) -> "Frame":
         """Build a frame from internal positions (any image; wrapped into ``[0, L)`` unless ``wrap=False``).
 
         ``box`` is a :class:`LeesEdwardsBox`, a scalar L (cubic) or ``(Lx, Ly, Lz)``; ``strain`` overrides
-        the box's strain.
+        the box's strain; ``radii`` (N, d), ``typeid`` and ``types`` the sizes and kinds (module docstring).
         """
         if not isinstance(box, LeesEdwardsBox):
             lengths = np.broadcast_to(np.asarray(box, dtype=float), (3,))
@@ -139,7 +182,8 @@ class Frame:
             box.wrap(pos)
         return cls(
             pos, box, step=step, stress=stress, stress_xz_parts=dict(stress_xz_parts or {}), contacts=contacts,
-            normal_force=normal_force, tangential_force=tangential_force, sliding=sliding,
+            normal_force=normal_force, tangential_force=tangential_force, sliding=sliding, radii=radii, typeid=typeid,
+            types=types,
         )
 
     def __repr__(self) -> str:
@@ -240,9 +284,18 @@ def frame_from_gsd(gsd_frame, *, validate: bool = True) -> Frame:
         tangential = log.get(schema.BOND_PREFIX + "tangential_force")
         sliding = log.get(schema.BOND_PREFIX + "sliding")
         sliding = None if sliding is None else np.asarray(sliding).astype(bool)
+    radii = log.get(schema.RADIUS)
+    diameter = getattr(gsd_frame.particles, "diameter", None)
+    if radii is None and diameter is not None and len(diameter) == n:
+        radii = 0.5 * np.asarray(diameter, dtype=np.float64)
+    if radii is not None and validate and not np.all(np.isfinite(radii) & (np.asarray(radii) > 0)):
+        raise InputError("particles.diameter: every diameter must be finite and > 0")
+    typeid = getattr(gsd_frame.particles, "typeid", None)
+    typeid = None if typeid is None or len(typeid) != n else np.asarray(typeid)
+    types = list(getattr(gsd_frame.particles, "types", None) or ["A"])
     return Frame(
         pos, box, step=int(cfg.step or 0), stress=stress, stress_xz_parts=parts, contacts=contacts,
-        normal_force=normal, tangential_force=tangential, sliding=sliding,
+        normal_force=normal, tangential_force=tangential, sliding=sliding, radii=radii, typeid=typeid, types=types,
     )
 
 

@@ -6,6 +6,13 @@ N_l^i the number of particle centres within |d_ij| < R of particle i under the L
 the particle itself included (the paper: "the number of particles within 5 particle diameters"). For a uniform
 suspension ⟨φ_l⟩ → φ = N V_p / V.
 
+Spheres of several sizes (a frame with ``radii``): the real volumes of the spheres whose centres lie within R,
+
+    φ_l^i = Σ_{j: |d_ij| < R, j = i included} (4/3)π a_j³ / V_l,
+
+so ⟨φ_l⟩ → φ = Σ_j (4/3)π a_j³ / V again (a sphere counts whole where its centre is inside, as above); a frame
+without sizes gives the numbers above bit for bit.
+
 Modes of the distribution (:func:`histogram_modes`): the peaks of the φ_l histogram (bin 0.005) smoothed with a
 Gaussian of width ``smooth`` (0.01), found with ``scipy.signal.find_peaks`` and kept when their prominence is at
 least ``min_prominence`` (0.1) of the highest peak. The paper's ordered state is bimodal, peaks ≈ 0.58 (hexagonal
@@ -20,7 +27,7 @@ from scipy.signal import find_peaks
 
 from ..errors import InputError
 from .base import Compute, Result
-from .neighbors import sphere_counts
+from .neighbors import sphere_counts, sphere_pairs
 
 PHI_BINS = np.linspace(0.3, 0.8, 101)  # the φ_l histogram edges everywhere (bin 0.005)
 PHI_BINS.flags.writeable = False  # shared by every instance
@@ -44,7 +51,7 @@ class LocalVolumeFraction(Compute):
 
     n_local = Result("N_l (self included).")
     local_phi = Result("φ_l per particle (N).")
-    global_phi = Result("φ = N V_p / V of the frame.")
+    global_phi = Result("φ = N V_p / V of the frame (Σ_i (4/3)π a_i³ / V with sizes).")
 
     def __init__(self, radius: float = 5.0, bins=None):
         self.radius = float(radius)
@@ -58,8 +65,21 @@ class LocalVolumeFraction(Compute):
                              f"radius <= {half:.4g}")
         counts = sphere_counts(frame, self.radius) + 1  # self included
         self.n_local = counts
-        self.local_phi = counts * (np.pi / 6.0) / (4.0 / 3.0 * np.pi * self.radius**3)
+        if frame.radii is None:
+            self.local_phi = counts * (np.pi / 6.0) / (4.0 / 3.0 * np.pi * self.radius**3)
+        else:
+            self.local_phi = self._sized(frame) / (4.0 / 3.0 * np.pi * self.radius**3)
         self.global_phi = frame.volume_fraction
+
+    def _sized(self, frame, chunk: int = 20000) -> np.ndarray:
+        """Σ_j (4/3)π a_j³ over the centres within R of each particle, itself included (queries in chunks)."""
+        volume = (4.0 / 3.0) * np.pi * frame.radii**3
+        total = volume.copy()
+        for start in range(0, frame.n, chunk):
+            query = np.arange(start, min(frame.n, start + chunk), dtype=np.int64)
+            pl = sphere_pairs(frame, self.radius, query=query)
+            total[query] += np.bincount(pl.i - start, weights=volume[pl.j], minlength=len(query))
+        return total
 
     def histogram(self, mask=None, density: bool = True):
         """(counts or pdf, edges) of φ_l over all particles or ``mask``."""

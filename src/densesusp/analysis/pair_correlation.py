@@ -1,4 +1,4 @@
-"""Pair correlations: in-layer g(r_xy, z) and the 3D g(r).
+"""Pair correlations: in-layer g(r_xy, z), the 3D g(r), and the partial g_αβ(r) of a mixture.
 
 In-layer (MODEL.md, Observables): for particle i with n_i layer-mates (``|z_j − z_i| < layer_tolerance``, z
 minimum image) in the whole box,
@@ -12,6 +12,15 @@ for an ideal gas (the paper's own normalisation tends to ≈ 0.45). 2π r r_bin 
 3D: freud.density.RDF on the triclinic freud box (tilt xz = shift/Lz), g(r) → 1, over whole bins of the width
 asked for; an r_max beyond what the box allows is refused (or, with ``clamp=True``, lowered with a note), never
 cut silently.
+
+Partial (species α, β of :attr:`Frame.species`: one per size, or the file's types), over the float64 Lees–Edwards
+pair search of analysis/neighbors.py:
+
+    g_αβ(r) = n_αβ(r) V / (N_α (N_β − δ_αβ) V_shell(r)),   V_shell = (4/3)π (r_hi³ − r_lo³)
+
+n_αβ(r) the ordered pairs (i ∈ α, j ∈ β, i ≠ j) in the bin, so g_αβ = g_βα, every g_αβ → 1 for points placed at
+random (exactly, in expectation), and Σ_αβ x_α x_β g_αβ (x_α = N_α / N) is the total g(r) up to the (N − 1)/N
+of the self-pairs.
 """
 
 from __future__ import annotations
@@ -20,7 +29,7 @@ import numpy as np
 
 from ..errors import InputError
 from .base import Compute, Result, freud_neighbors
-from .neighbors import layer_mate_counts, layer_pairs
+from .neighbors import layer_mate_counts, layer_pairs, sphere_pairs
 
 
 class InLayerRDF(Compute):
@@ -171,3 +180,81 @@ class RDF3D(Compute):
         self.gr = np.asarray(rdf.rdf, dtype=float)
         self.r_max_used = nbins * self.bin_width
         self.note = note
+
+
+class PartialRDF(Compute):
+    """The partial g_αβ(r) of each pair of species (module docstring).
+
+    Parameters
+    ----------
+    r_max: largest r (d), below half the shortest box length.
+    bin_width: the bin width (d), default 0.05.
+    chunk: particles per neighbour query (bounds memory).
+
+    ``compute(system, species=None)``: ``species`` (N integers) replaces the frame's own kinds.
+    """
+
+    r = Result("Bin centres (d).")
+    species = Result("The species' names (the frame's types, or one per size: 'A' the smallest).")
+    counts = Result("N_α, the particles of each species.")
+    gr = Result("g_αβ(r): shape (n_species, n_species, n_bins), symmetric in α, β.")
+
+    def __init__(self, r_max: float = 5.0, bin_width: float = 0.05, chunk: int = 20000):
+        if not (r_max > 0 and bin_width > 0 and bin_width <= r_max):
+            raise InputError(f"PartialRDF: need 0 < bin_width <= r_max, got r_max = {r_max!r}, bin_width = "
+                             f"{bin_width!r}")
+        self.r_max, self.bin_width, self.chunk = float(r_max), float(bin_width), int(chunk)
+
+    def pair(self, a: str, b: str) -> np.ndarray:
+        """g_ab(r) of the species named ``a`` and ``b``."""
+        names = list(self.species)
+        for name in (a, b):
+            if name not in names:
+                raise InputError(f"PartialRDF.pair: species {name!r} is not one of {names}")
+        return self.gr[names.index(a), names.index(b)]
+
+    def plot(self, ax=None):
+        """Draw every g_αβ(r) (α <= β) and the line g = 1 on ``ax`` (new axes when None); returns the axes."""
+        gr, names = self.gr, self.species
+        ax = self._axes(ax)
+        for a in range(len(names)):
+            for b in range(a, len(names)):
+                ax.plot(self.r, gr[a, b], lw=1.2, label=f"{names[a]}{names[b]}")
+        ax.axhline(1.0, color="k", lw=0.5)
+        ax.set_xlabel("r / d")
+        ax.set_ylabel("g_αβ(r)")
+        ax.legend()
+        return ax
+
+    def _compute(self, frame, species=None) -> None:
+        half = 0.5 * min(frame.box.lx, frame.box.ly, frame.box.lz)
+        nbins = int(round(self.r_max / self.bin_width))
+        r_max = nbins * self.bin_width
+        if r_max >= half:
+            raise InputError(f"PartialRDF: r_max = {self.r_max:g} d is not allowed: below half the shortest box "
+                             f"length ({half:.4g} d)")
+        if species is None:
+            names, kind = frame.species
+        else:
+            kind = np.asarray(species, dtype=np.int64).reshape(-1)
+            if len(kind) != frame.n or (len(kind) and kind.min() < 0):
+                raise InputError(f"PartialRDF.compute: species must be {frame.n} integers >= 0 (one per particle)")
+            names = [str(k) for k in range(int(kind.max()) + 1 if len(kind) else 1)]
+        k = len(names)
+        hist = np.zeros(k * k * nbins)
+        for start in range(0, frame.n, self.chunk):
+            query = np.arange(start, min(frame.n, start + self.chunk), dtype=np.int64)
+            pl = sphere_pairs(frame, r_max, query=query)
+            b = (pl.r / self.bin_width).astype(np.int64)
+            ok = b < nbins
+            flat = (kind[pl.i[ok]] * k + kind[pl.j[ok]]) * nbins + b[ok]
+            hist += np.bincount(flat, minlength=k * k * nbins)
+        counts = np.bincount(kind, minlength=k).astype(np.float64)
+        edges = np.arange(nbins + 1) * self.bin_width
+        shell = (4.0 / 3.0) * np.pi * (edges[1:] ** 3 - edges[:-1] ** 3)
+        pairs = counts[:, None] * (counts[None, :] - np.eye(k)) / frame.box.volume
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self.gr = hist.reshape(k, k, nbins) / (pairs[:, :, None] * shell[None, None, :])
+        self.r = 0.5 * (edges[1:] + edges[:-1])
+        self.species = list(names)
+        self.counts = counts.astype(np.int64)
