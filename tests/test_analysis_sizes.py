@@ -127,3 +127,30 @@ def test_a_bidisperse_trajectory_reads_back_and_its_order_analyses_run(tmp_path)
     assert ContactNetwork(contact_distance=1.05).compute(f).n_contacts > 0
     q = SteinhardtOrder().compute(f)  # ψ/q-type order: runs (it ignores sizes)
     assert np.all(np.isfinite(np.asarray(q.ql if hasattr(q, "ql") else q.q6)))
+
+
+def test_analyze_writes_the_partials_whose_first_pairs_are_at_contact(tmp_path):
+    import csv
+
+    from densesusp.analysis.driver import analyze
+
+    c = RunConfig().replace({"system.radii": [0.5, 0.7], "system.n_particles": 800, "system.volume_fraction": 0.55,
+                             "prepare.melt_time": 0.0, "prepare.quench_time": 0.0})
+    st = protocol.start_state(c)
+    w = TrajectoryWriter(tmp_path / "t.gsd")
+    w.write(st, 0.0)
+    w.close()
+    summary = analyze(tmp_path / "t.gsd", tmp_path / "an")
+    assert summary["last"]["species"] == ["A", "B"]
+    assert summary["last"]["species_counts"] == [int((st.radii == 0.5).sum()), int((st.radii == 0.7).sum())]
+    with open(tmp_path / "an" / "gr_partial.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    r = np.array([float(row["r"]) for row in rows])
+    for key, contact in (("g_AA", 1.0), ("g_AB", 1.2), ("g_BB", 1.4)):
+        g = np.array([float(row[key]) for row in rows])
+        lower = r[np.flatnonzero(g > 0)[0]] - 0.025  # the first occupied bin [lower, lower + 0.05)
+        # the overlap-free start pushed the pairs apart to just beyond a_i + a_j: the first pairs sit at contact
+        assert lower - 1e-9 <= contact < lower + 0.05, (key, lower)
+        assert g.max() > 3.0  # the contact peak of a dense packing
+    with np.load(tmp_path / "an" / "particles.npz") as arrays:
+        assert np.array_equal(arrays["radius"], st.radii)

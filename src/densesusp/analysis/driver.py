@@ -16,7 +16,12 @@ analysis class to frames ``start:stop:stride`` with a progress bar, and writes i
 - ``particles.npz``: per particle of the last analysed frame (psi6, psi4, psi6_coarse, psi4_coarse, q4, q6,
   w4hat, w6hat, local_phi, hex_domain and square_domain labels (−1: none), sigma_xz and its parts when present, cluster label with contacts, positions);
 - ``rho_z.csv``, ``psi6_z.csv``, ``gr_xy.csv``, ``gr3d.csv``: profiles of the last frame, with the mean over
-  the analysed frames beside it.
+  the analysed frames beside it;
+- spheres of several kinds (docs/model.md, Sizes: a frame with several sizes or types): ``gr_partial.csv``, the
+  partial g_αβ(r) of every species pair of the last frame (:class:`~.pair_correlation.PartialRDF`), the species'
+  names and counts in the per-frame scalars, and each particle's ``radius`` and ``species`` in particles.npz. The
+  local φ is then that of the real volumes, the contacts (without a contact table) size-aware; ψ6, ψ4, the layers
+  and Steinhardt's q_l ignore the sizes (their neighbour ranges are in d).
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from .domains import KINDS as DOMAIN_KINDS
 from .domains import LayerDomains
 from .local_density import RADIUS as LOCAL_PHI_RADIUS
 from .local_density import LocalVolumeFraction, histogram_modes, local_phi_radius
-from .pair_correlation import RDF3D, InLayerRDF
+from .pair_correlation import RDF3D, InLayerRDF, PartialRDF
 from .rheology import thermo_note
 from .steady import steady_viscosity
 from .summary_schema import describe, writer_version
@@ -101,6 +106,9 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         objs["gr_xy"] = InLayerRDF(r_max=ranges["gr_xy_r_max"], layer_tolerance=layer_tolerance).compute(frame)
     if rdf3d:
         objs["gr3d"] = RDF3D(r_max=ranges["gr3d_r_max"], clamp=True).compute(frame)
+    names, kinds = frame.species
+    if rdf3d and len(names) > 1:
+        objs["gr_partial"] = PartialRDF(r_max=ranges["gr3d_r_max"]).compute(frame)
     if steinhardt:
         objs["steinhardt"] = SteinhardtOrder().compute(frame)
     if frame.n <= STRUCTURE_FACTOR_MAX_N:
@@ -121,6 +129,8 @@ def analyze_frame(frame, *, layer_tolerance=0.45, psi_mode="nearest", gr_r_max=5
         "mean_local_phi": float(lp.local_phi.mean()), "std_local_phi": float(lp.local_phi.std()),
         "local_phi_radius": lp.radius,  # 5 d unless the box is smaller (frame_ranges)
     }
+    if len(names) > 1:
+        s.update(species=list(names), species_counts=np.bincount(kinds, minlength=len(names)).tolist())
     if domains:
         objs["domains"] = LayerDomains(layer_tolerance=layer_tolerance).compute(
             frame, order=o, layer_spacing=d.layer_spacing if d.layered else None)
@@ -233,6 +243,8 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
                   box=np.array(frame.box.gsd_box()))
     if "domains" in objs:
         arrays.update({f"{kind}_domain": objs["domains"].labels[kind] for kind in DOMAIN_KINDS})
+    if frame.radii is not None or "gr_partial" in objs:
+        arrays.update(radius=frame.radius, species=frame.species[1])
     if st is not None:
         arrays.update(q4=st.q4, q6=st.q6, w4hat=st.w4hat, w6hat=st.w6hat)
     if frame.stress is not None:
@@ -258,6 +270,11 @@ def analyze(path, out_dir=None, start: int = 0, stop: int | None = None, stride:
                [g.r, g.gr_all, sums["gr_xy"] / nf] + list(g.gr))
     g3 = objs["gr3d"]
     _write_csv(out / "gr3d.csv", ["r", "g", "g_mean"], [g3.r, g3.gr, sums["gr3d"] / nf])
+    if "gr_partial" in objs:
+        gp, k = objs["gr_partial"], len(objs["gr_partial"].species)
+        pairs = [(a, b) for a in range(k) for b in range(a, k)]
+        _write_csv(out / "gr_partial.csv", ["r"] + [f"g_{gp.species[a]}{gp.species[b]}" for a, b in pairs],
+                   [gp.r] + [gp.gr[a, b] for a, b in pairs])
     # ------------------------------------------------------------ summary
     ranges, notes = frame_ranges(frame)
     if g3.r.size and g3.r[-1] + 0.5 * (g3.r[1] - g3.r[0]) < ranges["gr3d_r_max"] - 1e-9:  # RDF3D's own limit

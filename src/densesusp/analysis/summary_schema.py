@@ -58,7 +58,9 @@ PARAMETERS = {
 
 PER_FRAME = {
     "step": "the frame's step", "strain": "1; accumulated strain γ", "n_particles": "N",
-    "volume_fraction": "1; φ = N π/6 / V",
+    "volume_fraction": "1; φ = N π/6 / V (Σ_i (4/3)π a_i³ / V with sizes)",
+    "species": "the particle kinds of a frame with several (one per size, or the file's types)",
+    "species_counts": "particles of each kind in species",
     "ordered_fraction": "1; fraction of particles with ψ6 > ordered_threshold",
     "mean_psi6": "1; ⟨ψ6⟩ over particles", "mean_psi4": "1; ⟨ψ4⟩ over particles",
     "mean_psi6_coarse": "1; ⟨ψ6⟩ coarse-grained over layer-mates", "mean_psi4_coarse": "1; ⟨ψ4⟩ coarse-grained",
