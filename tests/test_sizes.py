@@ -239,3 +239,23 @@ def test_run_from_a_bidisperse_state_is_refused(tmp_path):
     with pytest.raises(InputError, match=r"a state of spheres of 2 size\(s\) \(particles.diameter 1, 1.4; masses 1 "
                                          r"to 2.744\) is not allowed with run.engine = 'native'"):
         simulation.run(c, tmp_path / "r", from_state=st, prepare_log=lambda m: None)
+
+
+def test_an_engine_declaring_sizes_is_let_through(monkeypatch):
+    """The refusal is the capability's: a registered engine that declares ``sizes`` passes, one that does not is
+    refused naming it, and a native integrator must declare it too."""
+    from densesusp import registry
+
+    monkeypatch.setitem(registry.ENGINES, "sized", registry.Entry(
+        "sized", "nowhere:Engine", registry.EngineCapabilities(integrators=("own",), sizes=True)))
+    monkeypatch.setitem(registry.ENGINES, "plain", registry.Entry(
+        "plain", "nowhere:Engine", registry.EngineCapabilities(integrators=("own",))))
+    sized = RunConfig().replace({**BIDISPERSE, "run.engine": "sized", "run.integrator": "own"})
+    sized.check_runnable()  # no refusal: the engine's force laws take each pair's radii
+    with pytest.raises(ConfigError, match="system.radii = \\[0.5, 0.7\\] is not allowed with run.engine = 'plain'"):
+        sized.replace({"run.engine": "plain"}).check_runnable()
+    monkeypatch.setitem(registry.ENGINES, "native", registry.Entry(
+        "native", "densesusp.engines.native:NativeEngine", registry.EngineCapabilities(sizes=True)))
+    with pytest.raises(ConfigError, match="run.integrator = 'verlet' of run.engine = 'native': it does not yet step"):
+        RunConfig().replace(BIDISPERSE).check_runnable()
+    assert registry.sizes_refusal("lammps", "verlet", "x") is not None  # neither built-in engine declares it
