@@ -8,8 +8,8 @@ key is optional; unknown sections or keys are an error that names them. A wrong 
 This module is the schema: the sections as frozen dataclasses, each checking its own values, and
 :class:`RunConfig` tying them together. Apart from it: the rules that span sections (config_rules.py, one list, each
 with its message), the measured limits and warnings (config_limits.py), the derived physics: box, Pe, contact
-stiffness, run length (config_derived.py), and TOML parsing, writing and the one override syntax, dotted
-``"section.key"`` keys (config_toml.py). A new section is one dataclass with ``validate`` and one field of
+stiffness, run length (config_derived.py), the spheres' sizes and masses (config_sizes.py), and TOML parsing,
+writing and the one override syntax, dotted ``"section.key"`` keys (config_toml.py). A new section is one dataclass with ``validate`` and one field of
 :class:`RunConfig`.
 """
 

@@ -9,7 +9,10 @@ off at any angle. It rotates with the mouse, zooms with the wheel, and colours b
 - ψ6, ψ4: in-layer bond order (analysis/bond_order.py), the paper's Figs. 3c, 5, 6;
 - local φ: volume fraction within 5 d (analysis/local_density.py), Fig. 7;
 - σ_xz: per-particle shear stress (when the trajectory has it), Figs. 8, 9;
-- contacts: contacts per particle (the frame's frictional contacts, else pairs closer than 1.02 d).
+- contacts: contacts per particle (the frame's frictional contacts, else pairs closer than 1.02 d; with sizes
+  1.02 (a_i + a_j)).
+
+Spheres of several sizes are drawn at one diameter (d = 1) for now: the sprites have one radius.
 
 A threshold (a quantile of the chosen field) shows only the particles above it (e.g. the top 1 % in σ_xz), and the
 contact network (bonds between shown particles) can be drawn. Options in the URL hash select the start
@@ -56,9 +59,13 @@ def frame_fields(frame) -> tuple[dict[str, np.ndarray], np.ndarray]:
         fields["sigma_xz"] = frame.stress[:, 2]
     if frame.contacts is not None:
         pairs = np.asarray(frame.contacts, dtype=np.int64).reshape(-1, 2)
-    else:
+    elif frame.radii is None:
         pl = sphere_pairs(frame, NEAR_CONTACT)
         keep = pl.i < pl.j
+        pairs = np.stack([pl.i[keep], pl.j[keep]], axis=1)
+    else:  # spheres of several sizes: closer than 1.02 (a_i + a_j)
+        pl = sphere_pairs(frame, NEAR_CONTACT * 2.0 * float(frame.radii.max()))
+        keep = (pl.i < pl.j) & (pl.r < NEAR_CONTACT * (frame.radii[pl.i] + frame.radii[pl.j]))
         pairs = np.stack([pl.i[keep], pl.j[keep]], axis=1)
     fields["contacts"] = np.bincount(pairs.ravel(), minlength=frame.n).astype(float)
     return fields, pairs
