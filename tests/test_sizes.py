@@ -259,3 +259,13 @@ def test_an_engine_declaring_sizes_is_let_through(monkeypatch):
     with pytest.raises(ConfigError, match="run.integrator = 'verlet' of run.engine = 'native': it does not yet step"):
         RunConfig().replace(BIDISPERSE).check_runnable()
     assert registry.sizes_refusal("lammps", "verlet", "x") is not None  # neither built-in engine declares it
+
+
+def test_a_sweep_of_sizes_is_refused_before_anything_is_written(tmp_path):
+    from densesusp.sweep import run_sweep
+
+    c = RunConfig().replace({**BIDISPERSE, **START_ONLY, "sweep.rates": [10.0]})
+    with pytest.raises(ConfigError, match="sweep point phi0.55_rate10_frictionless: system.radii = \\[0.5, 0.7\\] "
+                                          "is not allowed with run.engine = 'native'"):
+        run_sweep(c, tmp_path / "s")
+    assert not (tmp_path / "s").exists()

@@ -51,8 +51,9 @@ from . import schema
 from .config import RunConfig
 from .cluster.status import last_log_line, point_states
 from .config_cluster import ClusterConfig
+from .config_sizes import key_of
 from .errors import ConfigError
-from .registry import capabilities
+from .registry import capabilities, sizes_refusal
 
 logger = logging.getLogger("densesusp")
 
@@ -210,6 +211,11 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
     workers = parallel or (os.cpu_count() or 1)
     threads = max(1, (os.cpu_count() or 1) // workers) if engine.threads else 1
     points = sweep_points(config, threads)  # every point validated before anything is written or prepared
+    for p in points:  # spheres of several sizes: refused up front (no engine runs them yet), not point by point
+        if p.config.system.polydisperse:
+            refusal = sizes_refusal(p.config.run.engine, p.config.run.integrator, key_of(p.config.system))
+            if refusal:
+                raise ConfigError(f"sweep point {p.name}: {refusal}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     config.write(out / schema.SWEEP_CONFIG)
