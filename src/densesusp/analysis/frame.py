@@ -29,6 +29,7 @@ import numpy as np
 from .. import schema
 from ..box import LeesEdwardsBox
 from ..errors import InputError
+from ..state import size_types
 from ..validation import check_lengths, check_points
 
 #: relative tolerance on positions lying inside the box (round-off of float32 files)
@@ -107,16 +108,15 @@ class Frame:
     @property
     def species(self) -> tuple[list[str], np.ndarray]:
         """(names, index per particle) of the particle kinds: the frame's types when several are in use, else one
-        kind per distinct radius (up to 26, "A", "B", ... by size), else one kind "A"."""
+        kind per distinct radius (up to state.MAX_SIZE_TYPES, "A", "B", ... by size), else one kind "A"."""
         if self.typeid is not None and len(np.unique(self.typeid)) > 1:
             k = int(self.typeid.max()) + 1
             names = list(self.types or [])[:k]
             names += [str(t) for t in range(len(names), k)]
             return names, self.typeid
-        if self.radii is not None:
-            sizes, inverse = np.unique(self.radii, return_inverse=True)
-            if len(sizes) <= 26:
-                return [chr(ord("A") + k) for k in range(len(sizes))], inverse.reshape(-1).astype(np.int64)
+        if self.radii is not None:  # the GSD writer's rule (state.size_types)
+            names, typeid = size_types(self.radii)
+            return names, typeid.astype(np.int64)
         return ["A"], np.zeros(self.n, dtype=np.int64)
 
     @property
