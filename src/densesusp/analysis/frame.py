@@ -29,6 +29,7 @@ import numpy as np
 from .. import schema
 from ..box import LeesEdwardsBox
 from ..errors import InputError
+from ..model import RADIUS
 from ..state import size_types
 from ..validation import check_lengths, check_points
 
@@ -72,7 +73,7 @@ class Frame:
             self.radii = np.ascontiguousarray(self.radii, dtype=np.float64).reshape(-1)
             if len(self.radii) != n or not np.all(np.isfinite(self.radii) & (self.radii > 0)):
                 raise InputError(f"frame.radii: {n} finite radii > 0 are needed (one per particle)")
-            if np.all(self.radii == 0.5):
+            if np.all(self.radii == RADIUS):
                 self.radii = None  # the monodisperse frame: every result as before
         if self.typeid is not None:
             self.typeid = np.ascontiguousarray(self.typeid, dtype=np.int64).reshape(-1)
@@ -103,7 +104,7 @@ class Frame:
     @property
     def radius(self) -> np.ndarray:
         """Each particle's radius (½ for all when the frame has no sizes)."""
-        return np.full(self.n, 0.5) if self.radii is None else self.radii
+        return np.full(self.n, RADIUS) if self.radii is None else self.radii
 
     @property
     def species(self) -> tuple[list[str], np.ndarray]:

@@ -41,6 +41,7 @@ from .. import schema
 from ..atomic import temporary
 from ..box import LeesEdwardsBox
 from ..errors import InputError
+from ..model import MASS, RADIUS
 from ..state import State, size_types
 from ..validation import check_frame_attributes
 
@@ -310,9 +311,9 @@ def frame_sizes(frame):
     else:
         m = getattr(frame.particles, "mass", None)
         masses = None if m is None else np.asarray(m, dtype=np.float64).reshape(-1)
-    if radii is not None and (len(radii) != n or np.all(radii == 0.5)):
+    if radii is not None and (len(radii) != n or np.all(radii == RADIUS)):
         radii = None
-    if masses is not None and (len(masses) != n or np.all(masses == 1.0)):
+    if masses is not None and (len(masses) != n or np.all(masses == MASS)):
         masses = None
     return radii, masses
 
