@@ -269,3 +269,18 @@ def test_a_sweep_of_sizes_is_refused_before_anything_is_written(tmp_path):
                                           "is not allowed with run.engine = 'native'"):
         run_sweep(c, tmp_path / "s")
     assert not (tmp_path / "s").exists()
+
+
+def test_masses_follow_the_mass_law_through_the_files(tmp_path):
+    st, _ = _bidisperse_state()
+    assert np.array_equal(State(st.positions, st.velocities, st.omegas, st.box, radii=st.radii).masses,
+                          (st.radii / 0.5) ** 3)  # a state given radii alone: the default law, fixed density
+    c = RunConfig().replace({**BIDISPERSE, **START_ONLY, "system.mass_law": "fixed_mass"})
+    fixed = protocol.start_state(c)
+    assert np.all(fixed.masses == 1.0) and np.allclose(fixed.inertia, 0.4 * fixed.radii**2)
+    w = TrajectoryWriter(tmp_path / "f.gsd")
+    w.write(fixed, 0.0)
+    w.close()
+    assert np.all(read_state(tmp_path / "f.gsd").masses == 1.0)  # not re-derived from the radii
+    fixed.save(tmp_path / "f.npz")
+    assert np.all(State.load(tmp_path / "f.npz").masses == 1.0)

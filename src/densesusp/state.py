@@ -5,9 +5,9 @@ Positions are internal box coordinates in ``[0, L)`` (origin at the lower corner
 ``(i, j)`` with i < j and their tangential spring ``s`` (shared/MODEL.md, Forces 5). The Brownian noise is a
 counter-based hash of (seed, step, particle or pair), so (seed, step) is the whole RNG state.
 
-Sizes (config_sizes.py, docs/model.md): ``radii`` and ``masses`` per particle (None given: every a = ½, m = 1, the
-monodisperse model), the moment of inertia I = (2/5) m a² (:attr:`State.inertia`) and the volume fraction of the
-real volumes, φ = Σ_i (4/3)π a_i³ / V. A checkpoint holds ``radii`` and ``masses`` only when they are not the
+Sizes (config_sizes.py, docs/model.md): ``radii`` and ``masses`` per particle (None given: every a = ½, the
+monodisperse model; masses not given follow the default mass law, fixed density m = (a/½)³, so 1 for a = ½), the
+moment of inertia I = (2/5) m a² (:attr:`State.inertia`) and the volume fraction of the real volumes, φ = Σ_i (4/3)π a_i³ / V. A checkpoint holds ``radii`` and ``masses`` only when they are not the
 monodisperse ones, so a monodisperse checkpoint keeps its bytes, and one without them reads as monodisperse.
 :func:`size_types` names one particle type per size (GSD ``particles.types``, OVITO's colours).
 """
@@ -43,7 +43,7 @@ class State:
     contact_springs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     shear_rate: float = 0.0  # the rate the velocities were advanced under (0 for a state prepared at rest)
     radii: np.ndarray | None = None  # per particle (d); None: every a = RADIUS
-    masses: np.ndarray | None = None  # per particle; None: every m = MASS
+    masses: np.ndarray | None = None  # per particle; None: m = MASS (a / RADIUS)³ (fixed density; 1 without radii)
 
     def __post_init__(self):
         n = len(self.positions)
@@ -53,9 +53,14 @@ class State:
                 raise InputError(f"state.{name} has shape {arr.shape}, which is not allowed: ({n}, 3), one row per "
                                  "particle")
             setattr(self, name, arr)
-        for name, default in (("radii", RADIUS), ("masses", MASS)):
+        for name in ("radii", "masses"):
             value = getattr(self, name)
-            arr = np.full(n, default) if value is None else np.array(value, dtype=np.float64).reshape(-1)
+            if value is not None:
+                arr = np.array(value, dtype=np.float64).reshape(-1)
+            elif name == "radii":
+                arr = np.full(n, RADIUS)
+            else:  # the default mass law, fixed density: m = (a / ½)³ (1 for the model's sphere)
+                arr = MASS * (self.radii / RADIUS) ** 3 if len(self.radii) == n else np.full(n, MASS)
             if arr.shape != (n,):
                 raise InputError(f"state.{name} has shape {arr.shape}, which is not allowed: ({n},), one value per "
                                  "particle")

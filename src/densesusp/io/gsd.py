@@ -299,7 +299,7 @@ def state_from_frame(frame) -> State:
 
 def frame_sizes(frame):
     """(radii, masses) of a GSD frame: the float64 logs of our files, else ``particles.diameter`` / 2 and
-    ``particles.mass``; None for each that is the monodisperse one (every d = 1, every m = 1)."""
+    ``particles.mass``; None for the monodisperse ones (every d = 1; every m = 1 where every d = 1)."""
     log, n = frame.log, int(frame.particles.N)
     if schema.RADIUS in log:
         radii = np.array(log[schema.RADIUS], dtype=np.float64).reshape(n)
@@ -313,8 +313,8 @@ def frame_sizes(frame):
         masses = None if m is None else np.asarray(m, dtype=np.float64).reshape(-1)
     if radii is not None and (len(radii) != n or np.all(radii == RADIUS)):
         radii = None
-    if masses is not None and (len(masses) != n or np.all(masses == MASS)):
-        masses = None
+    if masses is not None and (len(masses) != n or (radii is None and np.all(masses == MASS))):
+        masses = None  # with sizes the file's masses stand as they are (fixed mass: all 1)
     return radii, masses
 
 
