@@ -8,7 +8,8 @@ counter-based hash of (seed, step, particle or pair), so (seed, step) is the who
 Sizes (config_sizes.py, docs/model.md): ``radii`` and ``masses`` per particle (None given: every a = ½, the
 monodisperse model; masses not given follow the default mass law, fixed density m = (a/½)³, so 1 for a = ½), the
 moment of inertia I = (2/5) m a² (:attr:`State.inertia`) and the volume fraction of the real volumes,
-φ = Σ_i (4/3)π a_i³ / V. A checkpoint holds ``radii`` and ``masses`` only when they are not the monodisperse ones, so a monodisperse checkpoint keeps its bytes, and one without them reads as monodisperse.
+φ = Σ_i (4/3)π a_i³ / V. A checkpoint holds ``radii`` and ``masses`` only when they are not the monodisperse ones,
+so a monodisperse checkpoint keeps its bytes, and one without them reads as monodisperse.
 :func:`size_types` names one particle type per size (GSD ``particles.types``, OVITO's colours).
 """
 
