@@ -173,7 +173,8 @@ def _fcc_one_size(c) -> str | None:
 def _sizes(c) -> str | None:
     if not c.system.polydisperse:
         return None
-    return registry.sizes_refusal(c.run.engine, c.run.integrator, config_sizes.key_of(c.system))
+    return registry.sizes_refusal(c.run.engine, c.run.integrator, config_sizes.key_of(c.system),
+                                  friction=c.model.friction, distribution=c.system.polydispersity > 0)
 
 
 def _ranks(c) -> str | None:

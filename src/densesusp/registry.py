@@ -21,7 +21,8 @@ once, at the first look-up) from the environment variable ``DENSESUSP_PLUGINS`` 
 commas) and from the entry points of group ``densesusp.plugins`` (a module, or a callable called without
 arguments); importing the module registers what it defines. (A sweep's worker processes find plug-ins the same
 way: an engine registered only by a script's own call is not seen there.) Spheres of several sizes are run only
-by an engine (and integrator) declaring ``sizes`` (:func:`sizes_refusal`); none does yet.
+by an engine (and integrator) declaring ``sizes`` (:func:`sizes_refusal`): the LAMMPS engine, through its polydisperse
+styles, for discrete sizes without friction (``sizes_friction``, ``size_distribution``).
 """
 
 from __future__ import annotations
@@ -49,7 +50,10 @@ class EngineCapabilities:
     ranks: bool = False  # runs on run.ranks > 1 MPI ranks
     compiles: bool = False  # compiles kernels at first use (the CLI says so before a run)
     sizes: bool = False  # spheres of several sizes (system.radii, system.polydispersity): its force laws take
-    # each pair's radii. No engine declares it yet (issue 30: the unequal-sphere pair laws come later)
+    # each pair's radii (LAMMPS: lubricate/poly, brownian/poly; docs/lammps_engine.md, Sizes)
+    sizes_friction: bool = True  # with sizes, also model.friction = true (contacts of unequal spheres)
+    size_distribution: bool = True  # with sizes, also a size distribution (system.polydispersity: a radius per
+    # particle), not only discrete sizes (system.radii: a type per size)
 
 
 @dataclass(frozen=True)
@@ -196,9 +200,11 @@ def check_config(config) -> None:
                           "frictional contacts" + _who_runs("friction", True))
 
 
-def sizes_refusal(engine: str, integrator: str, what: str) -> str | None:
+def sizes_refusal(engine: str, integrator: str, what: str, friction: bool = False,
+                  distribution: bool = False) -> str | None:
     """The one line refusing spheres of several sizes (``what``: the key that asks for them) when ``engine`` or
-    its ``integrator`` does not declare ``sizes``; None when both do."""
+    its ``integrator`` does not declare ``sizes``, or (``friction``, ``distribution``: what the run asks besides)
+    the engine's ``sizes_friction`` / ``size_distribution``; None when they run it."""
     caps = capabilities(engine)
     entry = integrator_entry(engine, integrator)
     if not caps.sizes:
@@ -208,6 +214,12 @@ def sizes_refusal(engine: str, integrator: str, what: str) -> str | None:
     if entry is not None and not entry.capabilities.sizes:
         return (f"{what} is not allowed with run.integrator = {integrator!r} of run.engine = {engine!r}: it does "
                 "not yet step spheres of several sizes")
+    if friction and not caps.sizes_friction:
+        return (f"{what} is not allowed with model.friction = true and run.engine = {engine!r}: its frictional "
+                "contacts are for spheres of one size (docs/lammps_engine.md, Sizes); run sizes without friction")
+    if distribution and not caps.size_distribution:
+        return (f"{what} is not allowed with run.engine = {engine!r}: it runs discrete sizes (a particle type per "
+                "radius: system.radii with system.fractions), not a size distribution")
     return None
 
 
@@ -222,7 +234,8 @@ def _who_runs(capability: str, value) -> str:
 register_engine("native", "densesusp.engines.native:NativeEngine", EngineCapabilities(
     shear_modes=("rate", "stress", "oscillatory"), friction=True, stoppable=True, threads=True, compiles=True))
 register_engine("lammps", "densesusp.engines.lammps:LammpsEngine", EngineCapabilities(
-    integrators=("verlet",), shear_modes=("rate",), friction=True, ranks=True))
+    integrators=("verlet",), shear_modes=("rate",), friction=True, ranks=True, sizes=True, sizes_friction=False,
+    size_distribution=False))
 register_integrator("verlet", "densesusp.engines.native.integrators:VelocityVerlet", "native")
 register_integrator("implicit", "densesusp.engines.native.implicit:ImplicitPairDrag", "native",
                     IntegratorCapabilities(options="implicit", adaptive=True))

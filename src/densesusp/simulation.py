@@ -43,7 +43,7 @@ from .progress import Progress
 from .registry import capabilities, sizes_refusal
 from .rundir import RunDirectory, with_filename
 from .shear import make_protocol
-from .state import State
+from .state import MAX_SIZE_TYPES, State
 from .validation import check_state
 
 CHECKPOINT = schema.CHECKPOINT
@@ -308,7 +308,7 @@ def adopt_start(config: RunConfig, state: State, label: str, log, strict: bool =
     a state the config cannot describe runs with a note, the config unchanged. Either way the state is first
     checked (:func:`densesusp.validation.check_state`: finite, in its box, no overlap deeper than the model's), and a
     state of spheres of several sizes (or of a size or mass other than the model's) is refused by an engine that
-    does not declare ``sizes`` (none does yet)."""
+    does not declare ``sizes`` (or its friction or size-distribution variant)."""
     if not state.uniform:
         import numpy as np
 
@@ -316,7 +316,8 @@ def adopt_start(config: RunConfig, state: State, label: str, log, strict: bool =
         shown = ", ".join(f"{d:.4g}" for d in diameters[:4]) + (", ..." if len(diameters) > 4 else "")
         refusal = sizes_refusal(config.run.engine, config.run.integrator,
                                 f"{label}: a state of spheres of {len(diameters)} size(s) (particles.diameter "
-                                f"{shown}; masses {state.masses.min():.4g} to {state.masses.max():.4g})")
+                                f"{shown}; masses {state.masses.min():.4g} to {state.masses.max():.4g})",
+                                friction=config.model.friction, distribution=len(diameters) > MAX_SIZE_TYPES)
         if refusal:
             raise InputError(refusal)
     check_state(state, label, friction=config.model.friction)

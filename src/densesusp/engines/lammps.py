@@ -70,6 +70,7 @@ from ..config import RunConfig
 from ..model import DIAMETER, MASS, ForceSettings, active_laws, law_parameters
 from ..state import State
 from .lammps_loader import LammpsUnavailable, available, executable, load_lammps, mpi_library, new_instance  # noqa: F401
+from . import lammps_sizes
 from .lammps_output import THERMO, OutputReader, six_to_tensor
 
 MPI_LAUNCHER_ENV = "DENSESUSP_MPI_LAUNCHER"  # a launcher for run.ranks > 1 in place of mpiexec (e.g. srun)
@@ -127,6 +128,7 @@ class LammpsEngine:
         self.lammps_seed = lammps_seed
         self.timings: dict = {}
         self.lmp = None
+        self.species = None  # lammps_sizes.Species of a state of several sizes (set by setup_commands), else None
 
     # ------------------------------------------------------------------ switches
     @property
@@ -166,10 +168,11 @@ class LammpsEngine:
         s = units.s
         box = state.box
         n = state.n
+        species = None if state.uniform else lammps_sizes.Species(state, self.friction)
         diam = s
         density = MASS / (math.pi / 6.0 * diam**3)
         lines = ["LAMMPS data file written by densesusp (L_z = 1 length unit, s = %r)" % s, "",
-                 f"{n} atoms", "1 atom types", "",
+                 f"{n} atoms", f"{species.count if species else 1} atom types", "",
                  f"0.0 {_fmt(box.lx * s)} xlo xhi", f"0.0 {_fmt(box.ly * s)} ylo yhi",
                  f"0.0 {_fmt(box.lz * s)} zlo zhi", f"0.0 {_fmt(box.shift * s)} 0.0 xy xz yz", "",
                  "Atoms # sphere", ""]
@@ -177,7 +180,10 @@ class LammpsEngine:
         vel = state.velocities * s
         w = state.omegas
         dstr, rstr = _fmt(diam), _fmt(density)
-        lines += [f"{i + 1} 1 {dstr} {rstr} " + " ".join(map(repr, pos[i].tolist())) + " 0 0 0" for i in range(n)]
+        if species is None:
+            lines += [f"{i + 1} 1 {dstr} {rstr} " + " ".join(map(repr, pos[i].tolist())) + " 0 0 0" for i in range(n)]
+        else:
+            lines += lammps_sizes.data_atoms(state, species, s)
         lines += ["", "Velocities", ""]
         lines += [f"{i + 1} " + " ".join(map(repr, vel[i].tolist() + w[i].tolist())) for i in range(n)]
         Path(path).write_text("\n".join(lines) + "\n")
@@ -186,9 +192,12 @@ class LammpsEngine:
         """Everything up to the integration: styles, data, neighbour list, deform, nve/sphere, computes."""
         law = law_parameters(self.config)
         s = units.s
+        sp = self.species = None if state.uniform else lammps_sizes.Species(state, self.friction)
+        lub, bro = ("lubricate", "brownian") if sp is None else (lammps_sizes.STYLE["lubricate"],
+                                                                 lammps_sizes.STYLE["brownian"])
         mu = law["eta0"] / s
         r_in = (DIAMETER + law["h_in"]) * s
-        r_out = law["r_lub"] * s
+        r_out = law["r_lub"] * s if sp is None else lammps_sizes.largest_cutoff(sp, law, s)
         r_yuk = law["r_yukawa"] * s
         flaghi = 1 if self.settings.lubrication else 0
         flagfld = 1 if self.settings.drag else 0
@@ -205,17 +214,18 @@ class LammpsEngine:
             names.append("gran/hooke/history")
         if self.repulsion_on:
             styles.append(f"yukawa/colloid {_fmt(law['yukawa_kappa'] / s)} {_fmt(r_yuk)}")
-            coeffs.append(f"pair_coeff * * yukawa/colloid {_fmt(law['yukawa_A'] * s)} {_fmt(r_yuk)}")
+            coeffs += ([f"pair_coeff * * yukawa/colloid {_fmt(law['yukawa_A'] * s)} {_fmt(r_yuk)}"] if sp is None
+                       else lammps_sizes.yukawa_coeffs(sp, law, s))
             names.append("yukawa/colloid")
         if self.lubricate_on:
-            styles.append(f"lubricate {_fmt(mu)} {flaglog} {flagfld} {_fmt(r_in)} {_fmt(r_out)} {flaghi} 0")
-            coeffs.append("pair_coeff * * lubricate")
-            names.append("lubricate")
+            styles.append(f"{lub} {_fmt(mu)} {flaglog} {flagfld} {_fmt(r_in)} {_fmt(r_out)} {flaghi} 0")
+            coeffs += [f"pair_coeff * * {lub}"] if sp is None else lammps_sizes.lubrication_coeffs(lub, sp, law, s)
+            names.append(lub)
         if self.brownian_on:
-            styles.append(f"brownian {_fmt(mu)} {flaglog} {flagfld} {_fmt(r_in)} {_fmt(r_out)} "
+            styles.append(f"{bro} {_fmt(mu)} {flaglog} {flagfld} {_fmt(r_in)} {_fmt(r_out)} "
                           f"{_fmt(self.kT * s * s)} {self.seed(state)} {flaghi} 0")
-            coeffs.append("pair_coeff * * brownian")
-            names.append("brownian")
+            coeffs += [f"pair_coeff * * {bro}"] if sp is None else lammps_sizes.lubrication_coeffs(bro, sp, law, s)
+            names.append(bro)
         if self.contact_on:
             # a probe of the normal (Hookean) part alone, scaled by 0 in hybrid/scaled: it adds no force, torque
             # or per-atom stress, but its own global virial (read by compute pressure ... pair/hybrid) is the
@@ -232,11 +242,11 @@ class LammpsEngine:
             "# densesusp: generated LAMMPS deck (shared/MODEL.md; unit of length s = 1/L_z, see docs/lammps_engine.md)",
             f"# model -> LAMMPS: length x {s!r}, velocity x s, force x s, torque x s^2, stress*volume x s^2",
             "units lj", "atom_style sphere", "atom_modify map array", "boundary p p p", "dimension 3",
-            "comm_modify vel yes", "newton on",
+            "comm_modify vel yes", "newton on" if sp is None else "newton off",
             self._pair_style_command(styles, names),
             f"read_data {data}",
             *coeffs,
-            "set type 1 mass 1.0",
+            *(["set type 1 mass 1.0"] if sp is None else lammps_sizes.mass_commands(sp)),
             f"neighbor {_fmt(self.config.run.skin * s)} bin",
             "neigh_modify every 1 delay 0 check yes",
             f"reset_timestep {state.step}",
@@ -249,15 +259,17 @@ class LammpsEngine:
             "compute vsum all reduce sum c_sv[*]",
             "compute ksum all reduce sum c_sk[*]",
             "compute om all property/atom omegax omegay omegaz",
-            f"variable w2 atom c_om[1]^2+(c_om[2]-{_fmt(0.5 * self.rate)})^2+c_om[3]^2",
+            f"variable w2 atom c_om[1]^2+(c_om[2]-{_fmt(0.5 * self.rate)})^2+c_om[3]^2" if sp is None else
+            f"variable w2 atom {lammps_sizes.rotational_weight(s)}*(c_om[1]^2+(c_om[2]-{_fmt(0.5 * self.rate)})^2"
+            "+c_om[3]^2)",
             "compute wsum all reduce sum v_w2",
         ]
         self.law_computes = {}
-        if "lubricate" in names and len(names) > 1:
-            cmds.append("compute plub all pressure NULL pair/hybrid lubricate")
+        if lub in names and len(names) > 1:
+            cmds.append(f"compute plub all pressure NULL pair/hybrid {lub}")
             self.law_computes["lubrication"] = "plub"
-        if "brownian" in names:
-            cmds.append("compute pbro all pressure NULL pair/hybrid brownian")
+        if bro in names:
+            cmds.append(f"compute pbro all pressure NULL pair/hybrid {bro}")
             self.law_computes["brownian"] = "pbro"
         if "gran/hooke/history" in names:
             # normal and tangential parts together (compute pressure cannot split a sub-style); contacts per atom

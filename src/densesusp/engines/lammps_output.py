@@ -1,5 +1,7 @@
 """Reading what the LAMMPS deck wrote (``thermo.lammps``, ``frame.<step>.dump``, ``ckpt.<step>.dump``) back into
-observer calls in model units (the unit conversions of :mod:`.lammps`, module docstring)."""
+observer calls in model units (the unit conversions of :mod:`.lammps`, module docstring). With spheres of several
+sizes (``engine.species``, :mod:`.lammps_sizes`) the kinetic stress takes each sphere's mass, the stresslet its
+(a_i/½)³ share and the rotational temperature comes inertia-weighted from the deck."""
 
 from __future__ import annotations
 
@@ -8,8 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..model import FORCE_LAW_NAMES, INERTIA, stresslet
+from ..model import FORCE_LAW_NAMES, INERTIA, MASS, stresslet
 from ..state import State
+from . import lammps_sizes
 from .observables import particle_kinetic, peculiar_velocities, stress_row
 
 THERMO = "thermo.lammps"
@@ -160,11 +163,15 @@ class OutputReader:
         virial = six_to_tensor(data[:, 10:16] / s2)
         kinetic = particle_kinetic(peculiar_velocities(st, e.rate))
         sl = stresslet(e.config.model.solvent_viscosity, e.rate) if e.settings.drag else np.zeros((3, 3))
+        weight = 1.0  # each sphere's stresslet relative to the model sphere's
+        if e.species is not None:
+            kinetic = kinetic * (st.masses / MASS)[:, None, None]
+            weight = lammps_sizes.stresslet_weights(st)
         out = {"stress": virial + kinetic}
         rep = np.zeros(st.n)
         if "repulsion" in e.law_computes:
             rep = data[:, 16 + 4] / s2
-        rest = virial[:, 0, 2] - rep - sl[0, 2]
+        rest = virial[:, 0, 2] - rep - weight * sl[0, 2]
         if e.contact_on:
             # stress/atom cannot be split by sub-style and stress/tally does not tally gran/hooke/history: the
             # per-particle pair virial (lubrication + contacts [+ Brownian]) comes as one part
@@ -176,7 +183,7 @@ class OutputReader:
         if not e.brownian_on and not e.contact_on:
             out["stress_xz_brownian"] = np.zeros(st.n)
         out["stress_xz_repulsion"] = rep
-        out["stress_xz_stresslet"] = np.full(st.n, sl[0, 2])
+        out["stress_xz_stresslet"] = weight * np.full(st.n, sl[0, 2])
         out["stress_xz_kinetic"] = kinetic[:, 0, 2]
         return out
 
@@ -204,7 +211,8 @@ class OutputReader:
         virial_total = tensor(six("v")) / s2  # Σ σ^i (stress × volume), pair virial + stresslet
         kinetic = tensor(six("k")) / s2
         eta0 = e.config.model.solvent_viscosity
-        sl = n * stresslet(eta0, e.rate) if e.settings.drag else np.zeros((3, 3))
+        share = n if e.species is None else float(np.sum(lammps_sizes.stresslet_weights(st)))
+        sl = share * stresslet(eta0, e.rate) if e.settings.drag else np.zeros((3, 3))
         parts = {name: np.zeros((3, 3)) for name in FORCE_LAW_NAMES}
         lammps_volume = volume * s**3
         for law in ("brownian", "repulsion", "contact", "friction"):
@@ -221,7 +229,7 @@ class OutputReader:
         total = (virial_total + kinetic) / volume
         dof = max(3 * n - 3, 1)
         row = stress_row(st, total, parts, eta0, e.rate, vals[lay["temp"]] / s2 * (3 * n - 3) / dof,
-                         INERTIA * vals[lay["wsum"]] / (3 * n))
+                         (INERTIA if e.species is None else 1.0) * vals[lay["wsum"]] / (3 * n))
         if e.contact_on:
             m = int(round(vals[lay["ncsum"]] / 2.0))  # contact/atom counts each pair twice
             row["contacts"] = m
