@@ -9,7 +9,9 @@ monodisperse deck is unchanged. What differs (docs/lammps_engine.md, "Sizes"):
   species (the State's masses, fixed density or fixed mass: one mass per type, else refused).
 * **Per-pair cut-offs** (``pair_coeff I J``), the monodisperse ones scaled by the pair's contact distance
   c_ij = a_i + a_j (d = 1 for two spheres of a = ½): lubrication frozen below r_in = c_ij (1 + h_in/d) (the inner
-  gap h_in c_ij/d, i.e. scaled by the mean radius ā = c_ij/2), cut at r_out = c_ij r_lub/d (1.5 c_ij); Yukawa
+  gap h_in c_ij/d, i.e. scaled by the mean radius ā = c_ij/2), cut at the gap h_out = min(a_i, a_j) (r_lub −
+  d)/a (the smaller radius: the poly styles' log terms ln(a_i/h) of either sphere turn negative beyond h = a_i,
+  which gives negative resistances and NaN Brownian forces, √ of them; equal spheres: h_out = a, 1.5 d); Yukawa
   F = A e^(−κh) on the raw gap h = r − a_i − a_j (``yukawa/colloid`` uses each type's radius), cut at the same gap
   as for equal spheres, r_c = c_ij + (r_yukawa − d). LAMMPS's neighbour list and ghost cut-off are per type pair
   and take the largest pair's r_out + skin (no ``neigh_modify``/``comm_modify cutoff`` is needed).
@@ -56,10 +58,10 @@ class Species:
         return len(self.radii)
 
     def pairs(self):
-        """(I, J, a_I + a_J) for the LAMMPS type pairs I <= J (1-based)."""
+        """(I, J, a_I + a_J, min(a_I, a_J)) for the LAMMPS type pairs I <= J (1-based)."""
         for i in range(self.count):
             for j in range(i, self.count):
-                yield i + 1, j + 1, float(self.radii[i] + self.radii[j])
+                yield i + 1, j + 1, float(self.radii[i] + self.radii[j]), float(min(self.radii[i], self.radii[j]))
 
 
 def check(state: State, friction: bool = False) -> None:
@@ -100,21 +102,22 @@ def mass_commands(species: Species) -> list[str]:
 def lubrication_coeffs(style: str, species: Species, law: dict, s: float) -> list[str]:
     """``pair_coeff I J lubricate/poly|brownian/poly r_in r_out`` per type pair (module docstring)."""
     h_in = law["h_in"] / DIAMETER
-    r_out = law["r_lub"] / DIAMETER
-    return [f"pair_coeff {i} {j} {style} {_fmt(c * (1.0 + h_in) * s)} {_fmt(c * r_out * s)}"
-            for i, j, c in species.pairs()]
+    h_out = (law["r_lub"] - DIAMETER) / RADIUS  # in units of the smaller radius (1 for the model)
+    return [f"pair_coeff {i} {j} {style} {_fmt(c * (1.0 + h_in) * s)} {_fmt((c + small * h_out) * s)}"
+            for i, j, c, small in species.pairs()]
 
 
 def yukawa_coeffs(species: Species, law: dict, s: float) -> list[str]:
     """``pair_coeff I J yukawa/colloid A r_c`` per type pair: the same A and cut-off gap as for equal spheres."""
     gap = law["r_yukawa"] - DIAMETER
     return [f"pair_coeff {i} {j} yukawa/colloid {_fmt(law['yukawa_A'] * s)} {_fmt((c + gap) * s)}"
-            for i, j, c in species.pairs()]
+            for i, j, c, _ in species.pairs()]
 
 
 def largest_cutoff(species: Species, law: dict, s: float) -> float:
     """The largest pair's lubrication cut-off (LAMMPS units): the global argument of the poly styles."""
-    return 2.0 * float(species.radii[-1]) * law["r_lub"] / DIAMETER * s
+    a = float(species.radii[-1])
+    return (2.0 * a + a * (law["r_lub"] - DIAMETER) / RADIUS) * s
 
 
 def rotational_weight(s: float) -> str:
