@@ -174,7 +174,8 @@ def _sizes(c) -> str | None:
     if not c.system.polydisperse:
         return None
     return registry.sizes_refusal(c.run.engine, c.run.integrator, config_sizes.key_of(c.system),
-                                  friction=c.model.friction, distribution=c.system.polydispersity > 0)
+                                  friction=c.model.friction, distribution=c.system.polydispersity > 0,
+                                  brownian=c.model.brownian)
 
 
 def _ranks(c) -> str | None:

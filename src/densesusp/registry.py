@@ -22,7 +22,8 @@ commas) and from the entry points of group ``densesusp.plugins`` (a module, or a
 arguments); importing the module registers what it defines. (A sweep's worker processes find plug-ins the same
 way: an engine registered only by a script's own call is not seen there.) Spheres of several sizes are run only
 by an engine (and integrator) declaring ``sizes`` (:func:`sizes_refusal`): the LAMMPS engine, through its polydisperse
-styles, for discrete sizes without friction (``sizes_friction``, ``size_distribution``).
+styles, for discrete sizes without friction or Brownian forces (``sizes_friction``, ``sizes_brownian``,
+``size_distribution``).
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ class EngineCapabilities:
     sizes: bool = False  # spheres of several sizes (system.radii, system.polydispersity): its force laws take
     # each pair's radii (LAMMPS: lubricate/poly, brownian/poly; docs/lammps_engine.md, Sizes)
     sizes_friction: bool = True  # with sizes, also model.friction = true (contacts of unequal spheres)
+    sizes_brownian: bool = True  # with sizes, also the Brownian forces (model.brownian = true)
     size_distribution: bool = True  # with sizes, also a size distribution (system.polydispersity: a radius per
     # particle), not only discrete sizes (system.radii: a type per size)
 
@@ -201,10 +203,11 @@ def check_config(config) -> None:
 
 
 def sizes_refusal(engine: str, integrator: str, what: str, friction: bool = False,
-                  distribution: bool = False) -> str | None:
+                  distribution: bool = False, brownian: bool = False) -> str | None:
     """The one line refusing spheres of several sizes (``what``: the key that asks for them) when ``engine`` or
-    its ``integrator`` does not declare ``sizes``, or (``friction``, ``distribution``: what the run asks besides)
-    the engine's ``sizes_friction`` / ``size_distribution``; None when they run it."""
+    its ``integrator`` does not declare ``sizes``, or (``friction``, ``distribution``, ``brownian``: what the run
+    asks besides) the engine's ``sizes_friction`` / ``size_distribution`` / ``sizes_brownian``; None when they run
+    it."""
     caps = capabilities(engine)
     entry = integrator_entry(engine, integrator)
     if not caps.sizes:
@@ -217,6 +220,10 @@ def sizes_refusal(engine: str, integrator: str, what: str, friction: bool = Fals
     if friction and not caps.sizes_friction:
         return (f"{what} is not allowed with model.friction = true and run.engine = {engine!r}: its frictional "
                 "contacts are for spheres of one size (docs/lammps_engine.md, Sizes); run sizes without friction")
+    if brownian and not caps.sizes_brownian:
+        return (f"{what} is not allowed with model.brownian = true and run.engine = {engine!r}: its Brownian forces "
+                "for spheres of several sizes break fluctuation-dissipation (docs/lammps_engine.md, Sizes); set "
+                "model.brownian = false (the non-Brownian suspension)")
     if distribution and not caps.size_distribution:
         return (f"{what} is not allowed with run.engine = {engine!r}: it runs discrete sizes (a particle type per "
                 "radius: system.radii with system.fractions), not a size distribution")
@@ -235,7 +242,7 @@ register_engine("native", "densesusp.engines.native:NativeEngine", EngineCapabil
     shear_modes=("rate", "stress", "oscillatory"), friction=True, stoppable=True, threads=True, compiles=True))
 register_engine("lammps", "densesusp.engines.lammps:LammpsEngine", EngineCapabilities(
     integrators=("verlet",), shear_modes=("rate",), friction=True, ranks=True, sizes=True, sizes_friction=False,
-    size_distribution=False))
+    sizes_brownian=False, size_distribution=False))
 register_integrator("verlet", "densesusp.engines.native.integrators:VelocityVerlet", "native")
 register_integrator("implicit", "densesusp.engines.native.implicit:ImplicitPairDrag", "native",
                     IntegratorCapabilities(options="implicit", adaptive=True))

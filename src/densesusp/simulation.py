@@ -317,7 +317,8 @@ def adopt_start(config: RunConfig, state: State, label: str, log, strict: bool =
         refusal = sizes_refusal(config.run.engine, config.run.integrator,
                                 f"{label}: a state of spheres of {len(diameters)} size(s) (particles.diameter "
                                 f"{shown}; masses {state.masses.min():.4g} to {state.masses.max():.4g})",
-                                friction=config.model.friction, distribution=len(diameters) > MAX_SIZE_TYPES)
+                                friction=config.model.friction, distribution=len(diameters) > MAX_SIZE_TYPES,
+                                brownian=config.model.brownian)
         if refusal:
             raise InputError(refusal)
     check_state(state, label, friction=config.model.friction)

@@ -215,7 +215,8 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
         if p.config.system.polydisperse:
             refusal = sizes_refusal(p.config.run.engine, p.config.run.integrator, key_of(p.config.system),
                                     friction=p.config.model.friction,
-                                    distribution=p.config.system.polydispersity > 0)
+                                    distribution=p.config.system.polydispersity > 0,
+                                    brownian=p.config.model.brownian)
             if refusal:
                 raise ConfigError(f"sweep point {p.name}: {refusal}")
     out = Path(out_dir)

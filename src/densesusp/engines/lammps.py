@@ -193,6 +193,11 @@ class LammpsEngine:
         law = law_parameters(self.config)
         s = units.s
         sp = self.species = None if state.uniform else lammps_sizes.Species(state, self.friction)
+        if sp is not None and self.brownian_on:
+            warnings.warn("brownian/poly (Brownian forces of spheres of several sizes) breaks fluctuation-"
+                          "dissipation: independent pair noise on each sphere, the pump noise of another "
+                          "coefficient (docs/lammps_engine.md, Sizes); a config with sizes is refused it",
+                          RuntimeWarning, stacklevel=2)
         lub, bro = ("lubricate", "brownian") if sp is None else (lammps_sizes.STYLE["lubricate"],
                                                                  lammps_sizes.STYLE["brownian"])
         mu = law["eta0"] / s
