@@ -280,8 +280,8 @@ def test_species_temperatures_at_rest_show_the_brownian_poly_defect(tmp_path):
     temps = {}
     for phi in (0.005, 0.4):
         c = RunConfig().replace({"system.radii": [0.5, 0.7], "system.n_particles": 300,
-                                 "system.volume_fraction": phi, "shear.rate": 0.0, "run.engine": "lammps",
-                                 "model.brownian": False, "prepare.start": "random"})
+                                 "system.volume_fraction": phi, "shear.rate": 0.0, "run.steps": 5000,
+                                 "run.engine": "lammps", "model.brownian": False, "prepare.start": "random"})
         st = start_state(c)
         eng = LammpsEngine(c, kT=1.0, settings=ForceSettings(lubrication=True, brownian=True, repulsion=True,
                                                              drag=True), rate=0.0, timestep=1e-4)
@@ -290,7 +290,8 @@ def test_species_temperatures_at_rest_show_the_brownian_poly_defect(tmp_path):
         class Obs(QuietObserver):
             def __init__(self):
                 super().__init__()
-                self.trajectory_every, self.wants_frames = 20, True
+                self.sample_every, self.trajectory_every, self.checkpoint_every = 100, 20, 5000
+                self.wants_frames = True
 
             def on_frame(self, state, particle=None, contacts=None):
                 if state.step > 1000:

@@ -258,7 +258,10 @@ def test_an_engine_declaring_sizes_is_let_through(monkeypatch):
         "native", "densesusp.engines.native:NativeEngine", registry.EngineCapabilities(sizes=True)))
     with pytest.raises(ConfigError, match="run.integrator = 'verlet' of run.engine = 'native': it does not yet step"):
         RunConfig().replace(BIDISPERSE).check_runnable()
-    assert registry.sizes_refusal("lammps", "verlet", "x") is not None  # neither built-in engine declares it
+    # the LAMMPS engine declares sizes, but not with friction, Brownian forces or a size distribution
+    assert registry.sizes_refusal("lammps", "verlet", "x") is None
+    for ask in ("friction", "brownian", "distribution"):
+        assert "not allowed" in registry.sizes_refusal("lammps", "verlet", "x", **{ask: True})
 
 
 def test_a_sweep_of_sizes_is_refused_before_anything_is_written(tmp_path):

@@ -2,7 +2,7 @@
 
 Spheres of diameter d = 1 (radius a = ½), mass m = 1 and moment of inertia I = (2/5) m a² = 0.1 (the reference
 sphere: spheres of several sizes are config_sizes.py's, in these units; the laws below are those of equal spheres,
-so no engine runs sizes yet). One-body terms:
+the LAMMPS engine runs sizes with its polydisperse styles, engines/lammps_sizes.py). One-body terms:
 
     F_i = −ζ_t (v_i − u∞(r_i)),  ζ_t = 6π η0 a;     τ_i = −ζ_r (ω_i − Ω∞),  ζ_r = 8π η0 a³
     S   = (20/3) π η0 a³ E∞   (stresslet per particle, E_xz = E_zx = γ̇/2: adds exactly 2.5 φ to η)

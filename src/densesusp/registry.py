@@ -65,7 +65,7 @@ class IntegratorCapabilities:
     options: str | None = None  # the table ``[run.<options>]`` of its own options (the implicit step: "implicit")
     adaptive: bool = False  # chooses its Δt when its options say ``adaptive = true``: a run of run.steps = 0 ends
     # at shear.strain, and a run of whole oscillation cycles (fixed Δt) is refused
-    sizes: bool = False  # steps spheres of several sizes (per-particle mass, inertia, drag): none does yet
+    sizes: bool = False  # steps spheres of several sizes (per-particle mass, inertia, drag): no native one yet
 
 
 @dataclass(frozen=True)

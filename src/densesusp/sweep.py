@@ -211,7 +211,7 @@ def run_sweep(config: RunConfig, out_dir: str | Path, parallel: int | None = Non
     workers = parallel or (os.cpu_count() or 1)
     threads = max(1, (os.cpu_count() or 1) // workers) if engine.threads else 1
     points = sweep_points(config, threads)  # every point validated before anything is written or prepared
-    for p in points:  # spheres of several sizes: refused up front (where the engine cannot run them), not point by point
+    for p in points:  # spheres of several sizes: refused up front (where the engine cannot run them), not per point
         if p.config.system.polydisperse:
             refusal = sizes_refusal(p.config.run.engine, p.config.run.integrator, key_of(p.config.system),
                                     friction=p.config.model.friction,

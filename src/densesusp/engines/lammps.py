@@ -41,6 +41,9 @@ Model → LAMMPS (shared/LAMMPS.md):
 * LAMMPS evaluates the forces of step n+1 with the tilt of step n (``fix deform`` updates the box at the end of a
   step); the native engine advances the strain before its force call. The one-step lag is physically irrelevant
   and only visible at round-off; the strain is kept by our own bookkeeping (LAMMPS flips the box at half a tilt).
+* **Sizes** (a state of several radii, :mod:`.lammps_sizes`): a type per radius, ``lubricate/poly`` and
+  ``brownian/poly`` with per-type-pair cut-offs, ``newton off``, masses per type (docs/lammps_engine.md, Sizes:
+  their departures from Jeffrey–Onishi; brownian/poly breaks fluctuation–dissipation and warns).
 * LAMMPS's Brownian noise is its own RNG (RanMars uniform seeded ``seed + rank``): trajectories depend on the rank
   count and agree with the native engine only statistically.
 
