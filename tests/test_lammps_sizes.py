@@ -304,3 +304,40 @@ def test_species_temperatures_at_rest_show_the_brownian_poly_defect(tmp_path):
         temps[phi] = [np.mean(samples[0]), np.mean(samples[1])]
     assert temps[0.005][0] == pytest.approx(1.0, abs=0.06) and temps[0.005][1] == pytest.approx(1.0, abs=0.1)
     assert temps[0.4][0] > 1.15 and temps[0.4][1] > 1.3
+
+
+def test_per_particle_stresses_of_a_bidisperse_run_sum_to_the_thermo_totals():
+    """N = 200, φ = 0.45, γ̇ = 1, 40 steps: Σ_i σ^i / V of each frame equals the thermo row (total, stresslet with
+    (a_i/½)³ per sphere, repulsion, kinetic with each mass — LAMMPS's own sums, with its per-atom masses) to 1e-12;
+    Σ stress/atom − the other laws equals compute pressure … pair/hybrid lubricate/poly (lubrication_mismatch)."""
+    from densesusp.protocol import start_state
+
+    c = RunConfig().replace({"system.radii": [0.5, 0.7], "system.n_particles": 200, "system.volume_fraction": 0.45,
+                             "model.brownian": False, "run.engine": "lammps", "prepare.start": "random",
+                             "shear.rate": 1.0, "run.timestep": 1e-4})
+    st = start_state(c)
+    st.impose_shear_rate(1.0)
+
+    class Obs:
+        sample_every, trajectory_every, checkpoint_every, out, wants_frames = 10, 10, 40, None, True
+        rows, frames = [], []
+
+        def on_sample(self, state, row):
+            self.rows.append(dict(row))
+
+        def on_frame(self, state, particle=None, contacts=None):
+            self.frames.append({k: np.array(v) for k, v in particle.items()})
+
+        def on_checkpoint(self, state, extra=None):
+            pass
+
+    eng, obs = LammpsEngine(c), Obs()
+    eng.run(st, 40, obs)
+    assert eng.lubrication_mismatch < 1e-10
+    volume = st.box.volume
+    assert len(obs.frames) == len(obs.rows) == 4
+    for frame, row in zip(obs.frames, obs.rows):
+        assert frame["stress"].sum(0)[0, 2] / volume == pytest.approx(row["sigma_xz"], rel=1e-12)
+        for law in ("stresslet", "repulsion", "kinetic"):
+            assert frame[f"stress_xz_{law}"].sum() / volume == pytest.approx(row[f"sigma_xz_{law}"], rel=1e-12)
+    assert obs.rows[0]["sigma_xz_stresslet"] == pytest.approx(2.5 * 0.45, rel=1e-12)
