@@ -46,6 +46,10 @@ integrators (run.integrator): "verlet" (default, dt = 2e-5 at rate 10 or with fr
 implicit, adaptive dt up to run.implicit.dt_max; 6-9x faster at rate 10; with friction below rate 10 only with
 [run.implicit] drift = "midpoint" and dt_max <= 1e-3: 4-5x). Which when: docs/implicit.md.
 
+threads (native engine): run.threads is the most it uses (0: the cores this process may run on); with
+run.adapt_threads = true (default) the run times its steps and uses fewer while fewer are faster (a busy
+neighbour makes two threads several times slower than one); false: always run.threads. docs/performance.md.
+
 units: d = m = kT = 1, eta0 = 1 (time unit tau = sqrt(m d^2/kT)); flow x, gradient z; Pe = (3/4) pi rate.
 outputs: config.toml (resolved), thermo.csv (pandas.read_csv), trajectory.gsd (OVITO, freud), checkpoint.npz.
 """

@@ -225,6 +225,8 @@ class RunSettings:
     trajectory_every: int = 1000
     checkpoint_every: int = 5000
     threads: int = 0
+    # native engine: at most ``threads``, fewer while fewer are faster (a busy neighbour; engines/native/threads.py)
+    adapt_threads: bool = True
     ranks: int = 1
     skin: float = 0.2
     progress: bool = True

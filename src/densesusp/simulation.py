@@ -54,7 +54,7 @@ RUNINFO = schema.RUNINFO
 
 # keys a rerun may change: the end of the run (extends or shortens it) and settings without effect on the results
 EXTEND_KEYS = ("shear.strain", "run.steps")
-FREE_KEYS = ("run.threads", "run.progress")
+FREE_KEYS = ("run.threads", "run.adapt_threads", "run.progress")
 STATE_KEYS = ("system.n_particles", "system.volume_fraction")  # a run --from a state takes them from the state
 
 

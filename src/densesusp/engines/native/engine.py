@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from ... import registry
@@ -40,6 +39,7 @@ from ..observables import measure, particle_stress, shear_stress
 from .forces.compute import ForceComputation, ForceResult
 from .ordering import Reordering, contacts_to_ids
 from .stability import stable_timestep_estimate
+from .threads import ThreadGovernor, max_threads
 
 
 def _per_particle(value, n: int) -> bool:
@@ -61,9 +61,10 @@ class NativeEngine:
         self.config = config
         m = config.model
         settings = settings or ForceSettings.of_model(m)
-        threads = config.run.threads if threads is None else threads
-        if threads:
-            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        # numba's thread count: a ``threads`` given here is fixed; run.threads is the most the run loop uses, fewer
+        # while fewer are faster when run.adapt_threads (threads.py)
+        adapt = threads is None and config.run.adapt_threads
+        self.governor = ThreadGovernor(max_threads(config.run.threads if threads is None else threads), adapt=adapt)
         dt = config.run.timestep if timestep is None else timestep
         timestep_key = "run.timestep" if timestep is None else "prepare.timestep"  # only prepare passes its own
         # the rheometer (shear.py): the rate and strain of each step; a given ``rate`` is a constant one (prepare)
@@ -193,7 +194,9 @@ class NativeEngine:
                 want_sample = nxt % se == 0
                 want_frame = frames and (nxt % te == 0 or nxt == end)
                 want_stress = self.shear.wants_stress(nxt)  # stress control: σ_xz every shear.control_every steps
+                self.governor.begin()
                 self.step(work, want_sample or want_frame or want_stress, want_frame)
+                self.governor.end()
                 if want_stress:
                     self.shear.observe(work.time, shear_stress(work, self.last_virial,
                                                                self.config.model.solvent_viscosity, self.rate))
