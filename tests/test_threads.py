@@ -76,7 +76,7 @@ def test_it_probes_again_and_returns_when_the_neighbour_leaves():
     m.steps(g, 500)
     assert g.threads == 1
     m.cost[2] = 0.006
-    m.steps(g, 2000)  # > 10 s at one thread: a reprobe
+    m.steps(g, 6000)  # 60 s at one thread: past REPROBE_SHARE x the first probe's 1.05 s, a reprobe
     assert g.threads == 2 and len(g.history) >= 2
 
 
@@ -149,3 +149,17 @@ def test_a_governed_run_is_bit_for_bit_the_fixed_one(tmp_path, integrator):
         outs.append(((out / "thermo.csv").read_bytes(), done.stdout.split("\n")[-2]))
     assert outs[0][1] == "[]" and outs[1][1] == "[1, 2]"  # one thread throughout; both counts, switched
     assert outs[0][0] == outs[1][0]
+
+
+def test_later_probes_measure_only_the_neighbours_of_the_count_in_use():
+    m = FakeMachine({32: 0.002, 16: 0.003, 8: 0.005, 4: 0.009, 2: 0.017, 1: 0.033})
+    g = governor(m, maximum=32, reprobe_seconds=1.0)
+    m.steps(g, 2000)  # the first probe: 0.5 s at each of six counts
+    assert set(g.history[0][0]) == {32, 16, 8, 4, 2, 1} and g.threads == 32
+    m.steps(g, 200_000)  # 400 s: past 50 x the first probe's 3 s, more than once
+    assert all(set(probe) == {32, 16} for probe, _ in g.history[1:]) and len(g.history) > 1
+    one_thread_steps = m.steps_at[1]
+    assert one_thread_steps == 16  # 0.5 s of the first probe only
+    # the probes' slower counts: a small share of the whole run
+    ideal = sum(m.steps_at.values()) * 0.002
+    assert m.now < 1.05 * ideal

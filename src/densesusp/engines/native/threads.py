@@ -7,11 +7,12 @@ its time slices, every barrier waits for it, and two threads can be several time
 load, which changes during a long run and is not known at its start, so the governor measures it.
 
 The rule: the wall time of the integrator's steps (not the observer's I/O) is timed for each candidate count
-(1, 2, 4, … up to the maximum, and the maximum), each over a probe of at least ``PROBE_SECONDS`` and
-``PROBE_STEPS`` steps; the run goes on with the count of least wall time per step, and probes again every
-``REPROBE_SECONDS`` of wall time (or at once when a step takes ``SLOWDOWN`` × the best probe's time per step, the
-sign of a new neighbour). A probe of a slower count costs at most its own length: ≤ PROBE_SECONDS / REPROBE_SECONDS
-of the run per slower candidate when the loads do not change.
+(the maximum and its halvings down to 1), each over a probe of at least ``PROBE_SECONDS`` and ``PROBE_STEPS``
+steps; the run goes on with the count of least wall time per step. It probes again after ``REPROBE_SECONDS`` of
+wall time and at least ``REPROBE_SHARE`` times the last probe's length, or at once when a window of steps is
+``SLOWDOWN`` × slower than the chosen count's probe (a new neighbour); a later probe measures the count in use and
+its two neighbours in the list only. So the slower counts cost ≲ 1/REPROBE_SHARE of the run when the load does not
+change.
 
 Every kernel of the native engine gives results independent of the thread count (fixed-order chunked reductions;
 tests/test_implicit.py, tests/test_threads.py), so changing the count mid-run changes no number of the run: a run
@@ -28,6 +29,7 @@ import numba
 PROBE_SECONDS = 0.5  # wall time each candidate count is measured over (at least PROBE_STEPS steps)
 PROBE_STEPS = 5
 REPROBE_SECONDS = 60.0  # wall time between probes while the chosen count holds
+REPROBE_SHARE = 50.0  # and at least 50 probes' lengths
 SLOWDOWN = 1.5  # a step this much slower than the chosen count's probe starts a new probe at once
 
 
@@ -79,6 +81,8 @@ class ThreadGovernor:
         self._window = [0.0, 0]  # seconds and steps at the current count since it was set
         self._chosen_at = 0.0  # when the last probe ended
         self._probing = False
+        self._probe_began = 0.0
+        self._interval = self.reprobe_seconds
         self._t0 = 0.0
         if self.adapt:
             self._start_probe()
@@ -89,8 +93,15 @@ class ThreadGovernor:
         self._window = [0.0, 0]
 
     def _start_probe(self) -> None:
+        """The first probe measures every candidate; later ones the count in use and its neighbours in the list
+        (the next smaller and larger), so a many-core node does not spend its time re-measuring one thread."""
+        counts = candidates(self.maximum)
+        if self.history:
+            k = counts.index(self.threads)
+            counts = [counts[j] for j in (k, k + 1, k - 1) if 0 <= j < len(counts)]
         self._probing = True
-        self._queue = candidates(self.maximum)
+        self._probe_began = self.clock()
+        self._queue = counts
         self._results = {}
         self._use(self._queue.pop(0))
 
@@ -117,10 +128,12 @@ class ThreadGovernor:
             self.history.append((dict(self._results), best))
             self._probing = False
             self._chosen_at = now
+            # a probe's slower counts cost at most ≈ 1/REPROBE_SHARE of the time between probes
+            self._interval = max(self.reprobe_seconds, REPROBE_SHARE * (now - self._probe_began))
             self._use(best)
             return
         # the chosen count, measured window by window: a new neighbour (or its leaving, at the next reprobe)
-        if per_step > SLOWDOWN * self.history[-1][0][self.threads] or now - self._chosen_at >= self.reprobe_seconds:
+        if per_step > SLOWDOWN * self.history[-1][0][self.threads] or now - self._chosen_at >= self._interval:
             self._start_probe()
         else:
             self._window = [0.0, 0]
