@@ -9,6 +9,14 @@ thread) into ``DIR/<case>/``: ``thermo.csv`` (compared byte for byte, then colum
 its contact springs and the saved forces). ``compare`` reports, per case, "identical" or the largest relative
 difference max|a − b| / max|b| of every array that differs; it exits 1 if any exceeds 1e-12.
 
+``compare DIR --within-solve`` is for a change meant to move the CG iterates (a new default preconditioner: every
+solve still meets ‖r‖ ≤ cg_tolerance ‖r₀‖, but at other iterates). Each case of ``SOLVE_MOVED`` runs twice: with
+the old preconditioner (``cg_preconditioner = "block_jacobi"``), held to the 1e-12 rule (nothing else changed), and
+with the new default, held to its stated tolerance with its reason — or, where the tolerance is None (a discrete
+event such as a contact forming one step earlier moves the trajectory beyond any solve tolerance), its largest
+differences reported only; the solve's own thermo columns (``cg_iterations``, ``cg_residual``) are reported, not
+compared. Every other case keeps the 1e-12 rule. ``--new DIR`` writes the reruns there instead of next to DIR.
+
 Cases: velocity Verlet frictionless (γ̇ = 1) and with friction (γ̇ = 10); the implicit step without drift, with
 the RFD drift and with the midpoint (frictionless, γ̇ = 1), with the exact-kT noise and block SGS, and with
 friction at γ̇ = 10; the preparation stages (short melt and quench, then 20 Verlet steps); the LAMMPS engine frictionless and with friction (if it loads).
@@ -17,6 +25,7 @@ friction at γ̇ = 10; the preparation stages (short melt and quench, then 20 Ve
 from __future__ import annotations
 
 import argparse
+import math
 import shutil
 import sys
 import time
@@ -30,6 +39,19 @@ from densesusp.io.thermo import read_thermo
 from densesusp.state import State, fcc_lattice_state
 
 TOLERANCE = 1e-12
+SOLVE_COLUMNS = ("thermo/cg_iterations", "thermo/cg_residual")
+# Cases whose CG iterates a preconditioner change moves (``--within-solve``): (tolerance, reason). The tolerance is
+# on max|a − b| / max|b| of every array; the solves of both runs meet ‖r‖ ≤ 1e-4 ‖r₀‖ (relative error of ΔU
+# ≈ 1e-5 against a converged solve, docs/performance.md), and 100–150 steps carry that into the positions, velocities
+# and stresses at that level; measured for the forest preconditioner (issue 27): docs/performance.md.
+SOLVE_MOVED = {
+    "implicit_none": (2e-3, "default preconditioner forest instead of 6×6 block Jacobi: other CG iterates"),
+    "implicit_rfd": (2e-3, "default preconditioner forest: the step's and the drift's solves"),
+    "implicit_midpoint": (2e-3, "default preconditioner forest: predictor and corrector solves"),
+    "implicit_friction": (None, "default preconditioner forest; with friction one contact forms at another step (520 "
+                                "against 519 at the end), a discrete change of the forces beyond any solve tolerance"),
+}
+OLD_PRECONDITIONER = {"implicit": {"cg_preconditioner": "block_jacobi"}}
 
 
 def start_state(n: int = 256, phi: float = 0.5, seed: int = 7) -> State:
@@ -76,11 +98,13 @@ CASES = {
 }
 
 
-def config_of(case: str) -> RunConfig:
+def config_of(case: str, run_extra: dict | None = None) -> RunConfig:
     sections, run = CASES[case]
     data = {k: dict(v) for k, v in sections.items()}
     data["system"] = {"n_particles": 256, "volume_fraction": 0.5, "seed": 11}
     data["run"] = {**COMMON_RUN, **run}
+    for key, value in (run_extra or {}).items():  # one level deep: [run.implicit] keys merge
+        data["run"][key] = {**data["run"].get(key, {}), **value} if isinstance(value, dict) else value
     return RunConfig.from_dict(data)
 
 
@@ -93,12 +117,12 @@ def lammps_available() -> bool:
         return False
 
 
-def run_case(case: str, out: Path) -> float:
+def run_case(case: str, out: Path, run_extra: dict | None = None) -> float:
     if out.exists():
         shutil.rmtree(out)
     t0 = time.perf_counter()
     start = None if case == "prepare" else start_state()  # "prepare": the lattice → melt → quench stages first
-    simulation.run(config_of(case), out, start, progress=False, prepare_log=lambda m: None)
+    simulation.run(config_of(case, run_extra), out, start, progress=False, prepare_log=lambda m: None)
     return time.perf_counter() - t0
 
 
@@ -127,33 +151,46 @@ def arrays(out: Path) -> dict[str, np.ndarray]:
     return res
 
 
-def compare(new: Path, old: Path) -> tuple[bool, str]:
+def compare(new: Path, old: Path, tolerance: float = TOLERANCE, skip: tuple = (),
+            report_shapes: bool = False) -> tuple[bool, str]:
+    """(ok, message) for the case rerun in ``new`` against ``old``: every array within ``tolerance`` (relative to
+    its largest magnitude); the arrays in ``skip`` are reported (largest difference), not compared;
+    ``report_shapes``: arrays of another shape (a different contact count) are reported instead of failing."""
     a, b = arrays(new), arrays(old)
     if set(a) != set(b):
         return False, f"different arrays: only new {sorted(set(a) - set(b))[:5]}, only old {sorted(set(b) - set(a))[:5]}"
     same_csv = (new / "thermo.csv").read_bytes() == (old / "thermo.csv").read_bytes()
-    worst, where, n_diff = 0.0, "", 0
+    worst, where, n_diff, skipped = 0.0, "", 0, []
     for key in sorted(a):
         x, y = a[key], b[key]
         if x.shape != y.shape:
+            if report_shapes:
+                skipped.append(f"{key.split('/')[-1]} shape {y.shape} -> {x.shape}")
+                continue
             return False, f"{key}: shape {x.shape} vs {y.shape}"
         if np.array_equal(x, y, equal_nan=True):
             continue
-        n_diff += 1
         scale = max(float(np.nanmax(np.abs(y))) if y.size else 0.0, 1e-300)
         d = float(np.nanmax(np.abs(x - y))) / scale
         if not np.isfinite(d) or np.any(np.isnan(x) != np.isnan(y)):
             d = np.inf
+        if key in skip:
+            skipped.append(f"{key.split('/')[-1]} mean {np.nanmean(y):.4g} -> {np.nanmean(x):.4g}")
+            continue
+        n_diff += 1
         if d > worst:
             worst, where = d, key
+    note = f"; not compared: {', '.join(skipped)}" if skipped else ""
     if n_diff == 0 and same_csv:
         return True, "identical (thermo.csv byte for byte, every GSD and checkpoint array bit for bit)"
     if n_diff == 0:
         return True, ("every number identical (every thermo column, GSD and checkpoint array bit for bit); "
                       "thermo.csv differs in its bytes only (column names, e.g. eta_r for viscosity_r, or formatting)")
-    ok = worst <= TOLERANCE
+    if n_diff == 0:
+        return True, f"every compared number identical{note}"
+    ok = worst <= tolerance
     return ok, (f"{n_diff} arrays differ (thermo.csv {'identical' if same_csv else 'differs'}); largest relative "
-                f"difference {worst:.3g} in {where}")
+                f"difference {worst:.3g} in {where} (tolerance {tolerance:g}){note}")
 
 
 def main(argv=None) -> int:
@@ -161,6 +198,9 @@ def main(argv=None) -> int:
     ap.add_argument("mode", choices=("make", "compare"))
     ap.add_argument("dir", type=Path)
     ap.add_argument("--cases", nargs="*", default=list(CASES))
+    ap.add_argument("--within-solve", action="store_true",
+                    help="hold the SOLVE_MOVED cases to their stated tolerance (a change meant to move CG iterates)")
+    ap.add_argument("--new", type=Path, default=None, help="where compare writes its reruns (default: DIR-new)")
     args = ap.parse_args(argv)
     cases = [c for c in args.cases if not c.startswith("lammps") or lammps_available()]
     skipped = sorted(set(args.cases) - set(cases))
@@ -172,10 +212,20 @@ def main(argv=None) -> int:
             wall = run_case(case, args.dir / case)
             print(f"{case:20s} stored ({wall:.1f} s)", flush=True)
             continue
-        new = args.dir.parent / (args.dir.name + "-new") / case
+        new = (args.new or args.dir.parent / (args.dir.name + "-new")) / case
+        moved = args.within_solve and case in SOLVE_MOVED
+        if moved:  # the old preconditioner first: bit for bit
+            wall = run_case(case, new, OLD_PRECONDITIONER)
+            ok, msg = compare(new, args.dir / case)
+            print(f"{case + ' (old pc)':20s} {'OK  ' if ok else 'FAIL'} {msg} ({wall:.1f} s)", flush=True)
+            if not ok:
+                failed.append(case + " (old preconditioner)")
         wall = run_case(case, new)
-        ok, msg = compare(new, args.dir / case)
-        print(f"{case:20s} {'OK  ' if ok else 'FAIL'} {msg} ({wall:.1f} s)", flush=True)
+        tol, why = SOLVE_MOVED[case] if moved else (TOLERANCE, "")
+        ok, msg = compare(new, args.dir / case, math.inf if tol is None else tol, SOLVE_COLUMNS if moved else (),
+                          report_shapes=tol is None)
+        label = "REPORTED" if tol is None else "OK  " if ok else "FAIL"
+        print(f"{case:20s} {label} {msg} ({wall:.1f} s){' — ' + why if moved else ''}", flush=True)
         if not ok:
             failed.append(case)
     return 1 if failed else 0

@@ -115,12 +115,12 @@ def test_block_jacobi_inverts_the_diagonal_blocks(small):
         np.testing.assert_allclose(imp.inv_blocks[i] @ blk, np.eye(6), atol=1e-10)
 
 
-@pytest.mark.parametrize("sgs", [False, True])
+@pytest.mark.parametrize("preconditioner", ["block_jacobi", "block_sgs", "forest"])
 @pytest.mark.parametrize("dt", [1e-4, 1e-2])
-def test_cg_solves_the_dense_system(small, dt, sgs):
+def test_cg_solves_the_dense_system(small, dt, preconditioner):
     st, eng, r = small
     imp = eng.integrator.resistance
-    imp.sgs = sgs
+    imp.preconditioner = preconditioner
     a = r + np.diag(np.tile([MASS / dt] * 3 + [INERTIA / dt] * 3, st.n))
     rng = np.random.default_rng(3)
     b = rng.normal(size=(st.n, 6)) * 100

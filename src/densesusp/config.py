@@ -175,7 +175,9 @@ class ImplicitSettings:
 
     cg_tolerance: float = 1e-4  # CG stops at |residual| <= cg_tolerance |initial residual (warm start)|
     cg_max_iterations: int = 500
-    cg_preconditioner: str = "block_jacobi"  # or "block_sgs" (symmetric block Gauss–Seidel within row chunks)
+    # "forest" (6×6 blocks plus the squeeze coupling along a spanning forest of the closest pairs), "block_jacobi" or
+    # "block_sgs" (symmetric block Gauss–Seidel within row chunks)
+    cg_preconditioner: str = "forest"
     adaptive: bool = True  # adapt Δt in [dt_min, dt_max]; false: fixed Δt = run.timestep
     dt_min: float = 1e-6
     dt_max: float = 1e-3
@@ -192,7 +194,8 @@ class ImplicitSettings:
         _check(p + "cg_max_iterations", self.cg_max_iterations,
                isinstance(self.cg_max_iterations, int) and self.cg_max_iterations >= 1, "an integer >= 1")
         _check(p + "cg_preconditioner", self.cg_preconditioner,
-               self.cg_preconditioner in ("block_jacobi", "block_sgs"), "'block_jacobi' or 'block_sgs'")
+               self.cg_preconditioner in ("forest", "block_jacobi", "block_sgs"),
+               "'forest', 'block_jacobi' or 'block_sgs'")
         _check(p + "dt_max", self.dt_max, 0 < self.dt_max <= 1e-2, "0 < dt_max <= 1e-2")
         _check(p + "dt_min", self.dt_min, 0 < self.dt_min, "0 < dt_min <= dt_max")
         if self.dt_min > self.dt_max:  # name the one that was moved from its default (dt_max = 1e-9: dt_max)

@@ -15,7 +15,8 @@ One step n → n+1 (semi-implicit "symplectic" Euler):
     1. the shared drift (integrators.drift): strain += γ̇ Δt; x^{n+1} = x^n + Δt U^n; wrap; rebuild if needed
     2. F(x^{n+1}, U^n) by the force evaluation (Brownian draw of step n+1 at this Δt; contact springs advanced by
        the slip of U^n, the velocities of this drift); then (M/Δt + R) ΔU = F(x^{n+1}, U^n) for ΔU = U^{n+1} − U^n
-    3. PCG from ΔU = 0 to ‖r‖ ≤ cg_tolerance ‖r₀‖ (block Jacobi, or ``cg_preconditioner = "block_sgs"``)
+    3. PCG from ΔU = 0 to ‖r‖ ≤ cg_tolerance ‖r₀‖ (``cg_preconditioner``: block Jacobi over aggregates of strongly
+       coupled particles, the default; 6×6 block Jacobi; or block SGS)
     4. on sample steps the forces again at (x^{n+1}, U^{n+1}) with the same draw and springs: the virial of the
        forces the step applied; the kinetic stress and temperatures from U^{n+1}
     5. Δt for the next step from U^{n+1} (adaptive, below)
@@ -166,7 +167,7 @@ class ImplicitPairDrag:
         self.shear = shear
         self.rate = shear.rate  # the rate of the current step (integrators.drift)
         self.resistance = ResistanceOperator(forces, options.cg_tolerance, options.cg_max_iterations,
-                                             options.cg_preconditioner == "block_sgs", dt)
+                                             options.cg_preconditioner, dt)
         self.adaptive = options.adaptive
         self.dt_min = options.dt_min
         self.dt_max = options.dt_max

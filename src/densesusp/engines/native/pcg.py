@@ -3,10 +3,11 @@
     r₀ = b − A x₀;  z = P⁻¹ r;  p = z;  repeat: α = r·z / p·Ap;  x += α p;  r −= α Ap;  stop at ‖r‖ ≤ tol ‖r₀‖;
     z' = P⁻¹ r;  p = z' + (r·z' / r·z) p
 
-A is applied matrix-free (:func:`.resistance.matvec`). P: the 6×6 block-Jacobi blocks (each particle's diagonal
-block of A and its inverse, :func:`.resistance.block_jacobi`), or symmetric block Gauss–Seidel over the pairs
-inside each of ``SGS_CHUNKS`` row chunks (pairs across chunks left to the outer iteration, so the result does not
-depend on the thread count). Every reduction (dot products, norms) sums ``REDUCE_CHUNKS`` fixed row chunks, each in
+A is applied matrix-free (:func:`.resistance.matvec`). P (``Operator.kind``): ``JACOBI``, the 6×6 block-Jacobi
+blocks (each particle's diagonal block of A and its inverse, :func:`.resistance.block_jacobi`); ``SGS``, symmetric
+block Gauss–Seidel over the pairs inside each of ``SGS_CHUNKS`` row chunks (pairs across chunks left to the outer
+iteration, so the result does not depend on the thread count); ``FOREST``, the diagonal blocks plus the squeeze
+coupling along a spanning forest of the strongest pairs, solved exactly (:mod:`.forest`). Every reduction (dot products, norms) sums ``REDUCE_CHUNKS`` fixed row chunks, each in
 row order, then the chunk sums in chunk order, so the iterates do not depend on the thread count, as the pair pass
 (a parallel loop's own reduction would combine per-thread sums: 1 and 2 threads differed at 1e-15).
 """
@@ -19,17 +20,23 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from . import forest
 from .forces.lubrication import lubrication_pair
 from .resistance_kernels import matvec
 
 SGS_CHUNKS = 1
 REDUCE_CHUNKS = 16
+JACOBI, SGS, FOREST = 0, 1, 2
+KINDS = {"block_jacobi": JACOBI, "block_sgs": SGS, "forest": FOREST}
 
 
 class Operator(NamedTuple):
     """A = diag(diag_t, diag_r) + R_pair over the compact pair table (row i's pairs ``row_start[i]:row_start[i+1]``,
     partner ``neighbors[q]``, unit vector ``pn[q]``, resistances ``pres[q]``), spheres of radius ``a``; the 6×6
-    diagonal blocks and their inverses (``block_jacobi``); ``sgs``: precondition by block SGS, not block Jacobi."""
+    diagonal blocks and their inverses (``block_jacobi``); ``kind``: the preconditioner (``JACOBI``, ``SGS`` or
+    ``FOREST``); for ``FOREST`` the ``nt`` trees (particles ``nodes[tree_start[t]:tree_start[t+1]]`` breadth
+    first, the parent's place ``upk``) and per place the eliminated blocks' Cholesky factors ``tchol``, ``tg``, the
+    edge's ``tea``, ``ten`` and the solve's scratch ``ty`` (:mod:`.forest`)."""
 
     row_start: np.ndarray
     neighbors: np.ndarray
@@ -40,7 +47,16 @@ class Operator(NamedTuple):
     diag_r: float
     blocks: np.ndarray
     inv_blocks: np.ndarray
-    sgs: bool
+    kind: int
+    nt: int
+    tree_start: np.ndarray
+    nodes: np.ndarray
+    upk: np.ndarray
+    tchol: np.ndarray
+    tg: np.ndarray
+    tea: np.ndarray
+    ten: np.ndarray
+    ty: np.ndarray
 
 
 class Workspace(NamedTuple):
@@ -195,10 +211,13 @@ def _update_direction(beta, z, p):
 
 
 @njit(cache=True)
-def _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc):
-    if sgs:
-        return sgs_apply(blocks, inv_blocks, row_start, neighbors, pn, pres, a, SGS_CHUNKS, r, y, acc, z)
-    return _precond_dot(inv_blocks, r, z)
+def _precondition(op, r, z, y, acc):
+    if op.kind == SGS:
+        return sgs_apply(op.blocks, op.inv_blocks, op.row_start, op.neighbors, op.pn, op.pres, op.a, SGS_CHUNKS, r,
+                         y, acc, z)
+    if op.kind == FOREST:
+        return forest.apply(op.nt, op.tree_start, op.nodes, op.upk, op.tchol, op.tg, op.tea, op.ten, r, op.ty, z)
+    return _precond_dot(op.inv_blocks, r, z)
 
 
 @njit(cache=True)
@@ -206,17 +225,18 @@ def pcg(rhs, x, op, work, tol, max_it):
     """Preconditioned CG for A x = rhs (``op``: an :class:`Operator`; ``work``: a :class:`Workspace`) from the
     initial x; stops at ‖r‖ ≤ tol ‖r₀‖.
 
-    Preconditioner: 6×6 block-Jacobi, or (``op.sgs``) symmetric block Gauss–Seidel within row chunks.
+    Preconditioner: ``op.kind`` (module docstring).
     Returns (iterations, ‖r‖/‖r₀‖); (0, 0) when the initial guess solves the system to round-off.
     """
-    row_start, neighbors, pn, pres, a, diag_t, diag_r, blocks, inv_blocks, sgs = op
+    row_start, neighbors, pn, pres, a, diag_t, diag_r = (op.row_start, op.neighbors, op.pn, op.pres, op.a, op.diag_t,
+                                                          op.diag_r)
     r, z, p, ap, y, acc, buf = work
     matvec(x, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
     r[:, :] = rhs - ap
     r0 = math.sqrt(_dot(r, r))
     if r0 <= 1e-14 * math.sqrt(_dot(rhs, rhs)):
         return 0, 0.0
-    rz = _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc)
+    rz = _precondition(op, r, z, y, acc)
     p[:, :] = z
     it = 0
     rnorm = r0
@@ -227,7 +247,7 @@ def pcg(rhs, x, op, work, tol, max_it):
         rnorm = math.sqrt(_axpy_pair(alpha, p, ap, x, r))
         if rnorm <= tol * r0 or not math.isfinite(rnorm):
             break
-        rz_new = _precondition(sgs, blocks, inv_blocks, row_start, neighbors, pn, pres, a, r, z, y, acc)
+        rz_new = _precondition(op, r, z, y, acc)
         _update_direction(rz_new / rz, z, p)
         rz = rz_new
     return it, rnorm / r0

@@ -14,7 +14,8 @@ Steps, as LF_DEM's Stokes solver (reset, add the blocks, complete, solve):
   False``: R alone), with per-chunk buffers so Newton's third law needs no atomics and the result does not depend on
   the thread count.
 * :meth:`~ResistanceOperator.solve` — PCG (:mod:`.pcg`) to ‖r‖ ≤ tolerance ‖r₀‖ from the given initial guess; the
-  6×6 blocks (``block_jacobi``) are built once per table and Δt.
+  6×6 blocks (``block_jacobi``) and, for the ``"forest"`` preconditioner, the spanning forest and its elimination
+  (:mod:`.forest`) are built once per table and Δt.
 * :meth:`~ResistanceOperator.displace` — a second table of the same pairs at x + scale·W (``displaced_pairs``):
   the random-finite-difference tables and the midpoint's.
 
@@ -27,21 +28,24 @@ from __future__ import annotations
 import numpy as np
 
 from ...model import INERTIA, MASS, RADIUS, drag_coefficients
+from . import forest
 from .forces import pair as pairmod
-from .pcg import Operator, Workspace, pcg
+from .pcg import FOREST, KINDS, Operator, Workspace, pcg
 from .resistance_kernels import N_BLOCK, block_jacobi, build_pairs, compact_pairs, displaced_pairs, matvec
 
 N_CHUNKS = pairmod.N_CHUNKS
+FOREST_CAP = 64  # particles per tree of the forest preconditioner at most (docs/performance.md)
 
 
 class ResistanceOperator:
     """The pair table and A = M/Δt + R of one step (module docstring), read from a ``ForceComputation``."""
 
-    def __init__(self, forces, tolerance: float, max_iterations: int, sgs: bool, dt: float):
+    def __init__(self, forces, tolerance: float, max_iterations: int, preconditioner: str, dt: float):
         self.forces = forces
         self.tolerance = tolerance
         self.max_iterations = max_iterations
-        self.sgs = sgs
+        self.preconditioner = preconditioner  # a key of pcg.KINDS
+        self.cap = FOREST_CAP
         self.n_lubricated = 0
         self.dt = dt  # the step's Δt (the integrator's, given to prepare)
         self._n = -1
@@ -73,6 +77,7 @@ class ResistanceOperator:
             self.blocks = np.zeros((n, 6, 6))
             self._vecs = [np.zeros((n, 6)) for _ in range(6)]
             self.cstart = np.zeros(n + 1, dtype=np.int64)
+            self._forest = None  # the forest preconditioner's arrays (allocated when first used)
             self._n = n
         m = max(self.forces.verlet.n_pairs, 1)
         if m > self._npairs:
@@ -87,6 +92,7 @@ class ResistanceOperator:
             self.ck = np.zeros(m)
             self.cres = np.zeros((m, 3))
             self._displaced = None  # the two displaced tables, allocated when a drift first asks (table())
+            self._forest_scratch = None
             self._npairs = m
 
     def coefficients(self, dt: float | None = None, inertia: bool = True) -> tuple[float, float]:
@@ -144,9 +150,41 @@ class ResistanceOperator:
         dt_, dr_ = self.coefficients(dt)
         rs, nb = self.cstart, self.cj
         pn, pres = self.table(0 if midpoint else None)
-        if self._factored != (dt_, dr_, midpoint):
-            block_jacobi(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks)
-            self._factored = (dt_, dr_, midpoint)
-        return pcg(rhs, x, Operator(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blocks, self.inv_blocks, self.sgs),
-                   Workspace(*self._vecs, self.buf), self.tolerance if tolerance is None else tolerance,
+        kind = KINDS[self.preconditioner]
+        if self._factored != (dt_, dr_, midpoint, kind):
+            block_jacobi(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks, kind != FOREST)
+            if kind == FOREST:
+                self._factor_forest(pn, pres)
+            self._factored = (dt_, dr_, midpoint, kind)
+        f = self._forest if kind == FOREST else self._no_forest()
+        op = Operator(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blocks, self.inv_blocks, kind, f["nt"], f["tree_start"],
+                      f["nodes"], f["upk"], f["chol"], f["g"], f["ea"], f["en"], f["y"])
+        return pcg(rhs, x, op, Workspace(*self._vecs, self.buf), self.tolerance if tolerance is None else tolerance,
                    self.max_iterations)
+
+    def _factor_forest(self, pn, pres) -> None:
+        """The spanning forest of the current table and its elimination (:mod:`.forest`)."""
+        n = self._n
+        i64 = np.int64
+        if self._forest is None:
+            self._forest = {"nt": 0, "tree_start": np.zeros(n + 1, i64), "nodes": np.zeros(n, i64),
+                            "up": np.zeros(n, i64), "up_q": np.zeros(n, i64), "upk": np.zeros(n, i64),
+                            "chol": np.zeros((n, 21)), "g": np.zeros((n, 6)), "work": np.zeros((n, 3, 3)),
+                            "ea": np.zeros(n), "en": np.zeros((n, 3)), "y": np.zeros((n, 6)),
+                            "scratch": [np.zeros(n, i64) for _ in range(3)] + [np.zeros(n + 1, i64),
+                                                                               np.zeros(2 * n, i64),
+                                                                               np.zeros(2 * n, i64)]}
+        if self._forest_scratch is None:
+            self._forest_scratch = (np.zeros(self._npairs, i64), np.zeros(self._npairs, i64))
+        f = self._forest
+        uf, size, deg, adj_start, edge, adj = f["scratch"]
+        order, rows = self._forest_scratch
+        f["nt"] = nt = forest.build(self.cstart, self.cj, pres, self.cap, uf, size, order, rows, edge, deg, adj_start,
+                                    adj, f["tree_start"], f["nodes"], f["up"], f["up_q"], f["upk"])
+        forest.factor(nt, f["tree_start"], f["nodes"], f["upk"], f["up_q"], pn, pres, self.blocks, f["work"], f["chol"],
+                      f["g"], f["ea"], f["en"])
+
+    def _no_forest(self) -> dict:
+        z = self.cstart[:1]
+        v = self._vecs[0][:1]
+        return {"nt": 0, "tree_start": z, "nodes": z, "upk": z, "chol": v, "g": v, "ea": v[0], "en": v, "y": v}

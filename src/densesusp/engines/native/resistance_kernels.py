@@ -133,9 +133,9 @@ N_BLOCK = 17  # per-particle sums from which its 6×6 diagonal block is built (s
 
 
 @njit(parallel=True, cache=True)
-def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv_blocks, blocks):
-    """Each particle's 6×6 diagonal block of M/Δt + R (``blocks``) and its inverse (``inv_blocks``; Gauss–Jordan,
-    the blocks are SPD).
+def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv_blocks, blocks, invert=True):
+    """Each particle's 6×6 diagonal block of M/Δt + R (``blocks``) and, if ``invert``, its inverse (``inv_blocks``;
+    Gauss–Jordan, the blocks are SPD; the forest preconditioner needs the blocks alone).
 
     A lubricated pair adds to the block of i (s = +1) and of j (s = −1), with P = I − nn and [n]× w = n × w:
 
@@ -192,12 +192,13 @@ def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv
         acc = np.zeros(N_BLOCK)
         m = np.zeros((6, 12))
         for i in range((rc * n) // nchunk, ((rc + 1) * n) // nchunk):
-            _diagonal_block(i, n, nchunk, blk_buf, acc, m, diag_t, diag_r, blocks, inv_blocks)
+            _diagonal_block(i, n, nchunk, blk_buf, acc, m, diag_t, diag_r, blocks, inv_blocks, invert)
 
 
 @njit(inline="always", cache=True)
-def _diagonal_block(i, n, nchunk, blk_buf, acc, m, diag_t, diag_r, blocks, inv_blocks):
-    """The 6×6 block of particle i from its chunk sums, and its inverse by Gauss–Jordan (``acc``, ``m``: scratch)."""
+def _diagonal_block(i, n, nchunk, blk_buf, acc, m, diag_t, diag_r, blocks, inv_blocks, invert):
+    """The 6×6 block of particle i from its chunk sums, and (``invert``) its inverse by Gauss–Jordan (``acc``,
+    ``m``: scratch)."""
     acc[:] = 0.0
     m[:, :] = 0.0
     for ch in range(nchunk):
@@ -230,6 +231,8 @@ def _diagonal_block(i, n, nchunk, blk_buf, acc, m, diag_t, diag_r, blocks, inv_b
         m[p, 6 + p] = 1.0
         for q in range(6):
             blocks[i, p, q] = m[p, q]
+    if not invert:
+        return
     for p in range(6):
         piv = 1.0 / m[p, p]
         for q in range(12):
