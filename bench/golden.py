@@ -10,12 +10,11 @@ its contact springs and the saved forces). ``compare`` reports, per case, "ident
 difference max|a − b| / max|b| of every array that differs; it exits 1 if any exceeds 1e-12.
 
 ``compare DIR --within-solve`` is for a change meant to move the CG iterates (a new default preconditioner: every
-solve still meets ‖r‖ ≤ cg_tolerance ‖r₀‖, but at other iterates). Each case of ``SOLVE_MOVED`` runs twice: with
-the old preconditioner (``cg_preconditioner = "block_jacobi"``), held to the 1e-12 rule (nothing else changed), and
-with the new default, held to its stated tolerance with its reason — or, where the tolerance is None (a discrete
-event such as a contact forming one step earlier moves the trajectory beyond any solve tolerance), its largest
-differences reported only; the solve's own thermo columns (``cg_iterations``, ``cg_residual``) are reported, not
-compared. Every other case keeps the 1e-12 rule. ``--new DIR`` writes the reruns there instead of next to DIR.
+solve still meets ‖r‖ ≤ cg_tolerance ‖r₀‖, but at other iterates). Each case of ``SOLVE_MOVED`` runs with the old
+preconditioner (``cg_preconditioner = "block_jacobi"``) and with the new default, each held to its stated
+tolerance with its reason — or, where the tolerance is None (a discrete event such as a contact forming one step
+earlier moves the trajectory beyond any solve tolerance), its largest differences reported only; the solve's own
+thermo columns (``cg_iterations``, ``cg_residual``) are reported, not compared. Every other case keeps the 1e-12 rule. ``--new DIR`` writes the reruns there instead of next to DIR.
 
 Cases: velocity Verlet frictionless (γ̇ = 1) and with friction (γ̇ = 10); the implicit step without drift, with
 the RFD drift and with the midpoint (frictionless, γ̇ = 1), with the exact-kT noise and block SGS, and with
@@ -44,13 +43,17 @@ SOLVE_COLUMNS = ("thermo/cg_iterations", "thermo/cg_residual")
 # on max|a − b| / max|b| of every array; the solves of both runs meet ‖r‖ ≤ 1e-4 ‖r₀‖ (relative error of ΔU
 # ≈ 1e-5 against a converged solve, docs/performance.md), and 100–150 steps carry that into the positions, velocities
 # and stresses at that level; measured for the forest preconditioner (issue 27): docs/performance.md.
-SOLVE_MOVED = {
-    "implicit_none": (2e-3, "default preconditioner forest instead of 6×6 block Jacobi: other CG iterates"),
-    "implicit_rfd": (2e-3, "default preconditioner forest: the step's and the drift's solves"),
-    "implicit_midpoint": (2e-3, "default preconditioner forest: predictor and corrector solves"),
-    "implicit_friction": (None, "default preconditioner forest; with friction one contact forms at another step (520 "
-                                "against 519 at the end), a discrete change of the forces beyond any solve tolerance"),
+SOLVE_MOVED = {  # case: (tolerance with the old preconditioner, tolerance with the default, reason)
+    "implicit_none": (1e-9, 2e-3, "default preconditioner forest instead of 6×6 block Jacobi: other CG iterates"),
+    "implicit_rfd": (1e-9, 2e-3, "default preconditioner forest: the step's and the drift's solves"),
+    "implicit_midpoint": (1e-9, 2e-3, "default preconditioner forest: predictor and corrector solves"),
+    "implicit_exact_sgs": (False, 1e-9, "block SGS as before; the pair table from the force pass's geometry"),
+    "implicit_friction": (None, None, "default preconditioner forest; with friction one contact forms at another step "
+                                      "(520 against 519 at the end), a discrete change beyond any solve tolerance"),
 }
+# The old preconditioner's rerun (False: none; None: reported only): since the step takes its pair table from the
+# force pass's geometry (fastmath) instead of build_pairs', the CG iterates move at round-off (1e-9 held, 3e-14 to
+# 1e-12 measured), and with friction that round-off moves a contact event.
 OLD_PRECONDITIONER = {"implicit": {"cg_preconditioner": "block_jacobi"}}
 
 
@@ -214,14 +217,16 @@ def main(argv=None) -> int:
             continue
         new = (args.new or args.dir.parent / (args.dir.name + "-new")) / case
         moved = args.within_solve and case in SOLVE_MOVED
-        if moved:  # the old preconditioner first: bit for bit
+        old_tol, tol, why = SOLVE_MOVED[case] if moved else (False, TOLERANCE, "")
+        if old_tol is not False:  # the old preconditioner first
             wall = run_case(case, new, OLD_PRECONDITIONER)
-            ok, msg = compare(new, args.dir / case)
-            print(f"{case + ' (old pc)':20s} {'OK  ' if ok else 'FAIL'} {msg} ({wall:.1f} s)", flush=True)
+            ok, msg = compare(new, args.dir / case, math.inf if old_tol is None else old_tol, SOLVE_COLUMNS,
+                              report_shapes=old_tol is None)
+            label = "REPORTED" if old_tol is None else "OK  " if ok else "FAIL"
+            print(f"{case + ' (old pc)':20s} {label} {msg} ({wall:.1f} s)", flush=True)
             if not ok:
                 failed.append(case + " (old preconditioner)")
         wall = run_case(case, new)
-        tol, why = SOLVE_MOVED[case] if moved else (TOLERANCE, "")
         ok, msg = compare(new, args.dir / case, math.inf if tol is None else tol, SOLVE_COLUMNS if moved else (),
                           report_shapes=tol is None)
         label = "REPORTED" if tol is None else "OK  " if ok else "FAIL"

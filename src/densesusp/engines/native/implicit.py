@@ -213,10 +213,11 @@ class ImplicitPairDrag:
         dt = self.timestep = self.dt
         self._allocate(state.n)
         self.rate = rate = drift(state, f, self.shear, self.zero3, self.zero3b, dt, self.unstable_advice)
-        self.prepare(state)
         exact = self.exact_kT and f.kT > 0 and f.settings.brownian
-        # F(x^{n+1}, U^n): the contact springs advance by the slip of U^n, the velocities of this drift
-        result = f.compute(state, state.step, rate=rate, dt=dt)
+        # F(x^{n+1}, U^n): the contact springs advance by the slip of U^n, the velocities of this drift; the pair
+        # pass fills the pair table at x^{n+1} on the way (one geometry per step)
+        result = f.compute(state, state.step, rate=rate, dt=dt, table=self.resistance.slots(state, self.timestep))
+        self.resistance.compact()
         du, rhs = self.du, self.rhs
         rhs[:, :3] = result.force
         rhs[:, 3:] = result.torque

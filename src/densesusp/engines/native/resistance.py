@@ -9,7 +9,9 @@ Steps, as LF_DEM's Stokes solver (reset, add the blocks, complete, solve):
 
 * :meth:`ResistanceOperator.prepare` — the pair table at the state's positions (``build_pairs`` over the half
   Verlet list: n, raw gap h, z-image index k, three resistances), compacted to the lubricated pairs
-  (``compact_pairs``: row i owns ``cstart[i]:cstart[i+1]``); the preconditioner of the old table is dropped.
+  (``compact_pairs``: row i owns ``cstart[i]:cstart[i+1]``); the preconditioner of the old table is dropped. The
+  implicit step instead has the force evaluation's pair pass fill the per-slot table (:meth:`slots`, then
+  :meth:`compact`), so the geometry is computed once per step.
 * :meth:`~ResistanceOperator.apply` — y = (diag(m/Δt + ζ_t, I/Δt + ζ_r) + R_pair) x (``matvec``; ``inertia =
   False``: R alone), with per-chunk buffers so Newton's third law needs no atomics and the result does not depend on
   the thread count.
@@ -19,8 +21,8 @@ Steps, as LF_DEM's Stokes solver (reset, add the blocks, complete, solve):
 * :meth:`~ResistanceOperator.displace` — a second table of the same pairs at x + scale·W (``displaced_pairs``):
   the random-finite-difference tables and the midpoint's.
 
-The table recomputes the geometry of the pair pass without fastmath (the pair pass has it): sharing the pass's
-numbers would change the step at round-off.
+``build_pairs`` computes the geometry without fastmath, the pair pass with it: the two tables differ at round-off
+(the step's CG iterates by as much; issue 27 made the step use the pass's).
 """
 
 from __future__ import annotations
@@ -117,6 +119,24 @@ class ResistanceOperator:
                     RADIUS, f.eta0, f.xi_in, f.r_lub, bool(f.settings.lubrication),
                     self.pn, self.ph, self.pk, self.pres)
         self._factored = None  # the preconditioner belongs to the previous pair table
+        self.n_lubricated = compact_pairs(f.verlet.row_start, f.verlet.neighbors, self.pn, self.ph, self.pk,
+                                          self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres)
+
+    def slots(self, state, dt: float | None = None) -> tuple:
+        """The per-slot arrays (pn, ph, pk, pres) for the force evaluation to fill (``ForceComputation.compute(...,
+        table=...)``) at the state's positions, the list built if needed; then :meth:`compact`."""
+        f = self.forces
+        if f.verlet.row_start is None:
+            f.rebuild(state)
+        self.allocate(state.n)
+        self.dt = self.dt if dt is None else dt
+        return self.pn, self.ph, self.pk, self.pres
+
+    def compact(self) -> None:
+        """The compact table from the per-slot arrays the force evaluation filled (:meth:`slots`); the preconditioner
+        of the old table is dropped."""
+        f = self.forces
+        self._factored = None
         self.n_lubricated = compact_pairs(f.verlet.row_start, f.verlet.neighbors, self.pn, self.ph, self.pk,
                                           self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres)
 

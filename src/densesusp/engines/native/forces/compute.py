@@ -106,12 +106,14 @@ class ForceComputation:
     # ------------------------------------------------------------------ the evaluation
     def compute(self, state, step: int, *, rate: float, dt: float, virial: bool = False, particle: bool = False,
                 contacts: bool = False, update_history: bool = True, velocities: np.ndarray | None = None,
-                omegas: np.ndarray | None = None) -> ForceResult:
+                omegas: np.ndarray | None = None, table: tuple | None = None) -> ForceResult:
         """Forces and torques at the state's positions and velocities (or ``velocities``/``omegas``) under shear
         rate ``rate`` with the Brownian draw of ``step`` at step ``dt``; ``virial``/``particle``: the per-law
         virials too; ``contacts``: the contact network too (friction).
 
-        With friction the contact springs are advanced by Δv_t Δt unless ``update_history`` is false.
+        With friction the contact springs are advanced by Δv_t Δt unless ``update_history`` is false. ``table``:
+        per-slot arrays (n, h, k, resistances) the pair pass fills with the implicit step's pair table
+        (:func:`.pair.pair_forces`).
         """
         self.allocate(state.n)
         p = self._params
@@ -136,7 +138,7 @@ class ForceComputation:
             pairmod.PairList(self.verlet.row_start, self.verlet.neighbors, box.lx, box.ly, box.lz, box.shift),
             p, state.seed, step,
             pairmod.PairOutput(self.force_buf, self.torque_buf, virial, self.virial_buf, particle, pbuf),
-            self.history.slot_arrays(), update_history)
+            self.history.slot_arrays(), update_history, table)
         one_body_and_reduce(state.positions, vel, omg, self.force_buf, self.torque_buf, self.force, self.torque,
                             self.eta0, RADIUS, rate, self.kT, dt, state.seed, step, self._tags, self.settings.drag,
                             self.brownian_on)

@@ -125,10 +125,11 @@ def _book(vb, pb, want_virial, want_particle, law, i, j, dx, dy, dz, fx, fy, fz)
 
 
 _NO_SPRINGS = Springs(np.zeros((1, 3)), np.zeros(1, dtype=np.uint8), np.zeros(1))
+_NO_TABLE = (None, None, None, None)  # a kernel specialisation without the table code (numba prunes the branches)
 
 
 def pair_forces(particles: Particles, pairs: PairList, params, seed, step, out: PairOutput,
-                history=(None, None, None), update_history=True):
+                history=(None, None, None), update_history=True, table=None):
     """Accumulate pair forces/torques into ``out.force_buf[c]``, ``out.torque_buf[c]`` (c = chunk) and, when asked,
     the global virial per law ``virial_buf[c, law*9 + αβ]`` and the per-particle virial
     ``particle_buf[c, i, law*9+αβ]``.
@@ -136,6 +137,10 @@ def pair_forces(particles: Particles, pairs: PairList, params, seed, step, out: 
     With friction (``params[P_FRIC]``) the per-slot contact history ``history`` = (springs, flags, overlaps) of
     :mod:`.contact` is read and updated (the increment only if ``update_history``). ``particles.tags[i]``: the
     particle ID of row i, which keys the pair Brownian numbers.
+
+    ``table`` = (pn, ph, pk, pres), per list slot: the implicit step's pair table from the same geometry (unit
+    vector n, raw gap h, z-image index k and the resistances of each lubricated pair; a_sq = 0 elsewhere), as
+    :func:`..resistance_kernels.build_pairs` writes it, so the step computes the geometry once.
     """
     if params[P_FRIC] != 0.0:
         if history[0] is None or len(history[0]) < len(pairs.neighbors):
@@ -144,7 +149,8 @@ def pair_forces(particles: Particles, pairs: PairList, params, seed, step, out: 
         history = _NO_SPRINGS
     # the kernel takes the fields loose: numba types a tuple argument in Python at every call (about 0.1 ms a
     # call for these 13 arrays in a profile; 1.34x the CPU time of a step at N = 2048, docs/performance.md)
-    _pair_kernel(*particles, *pairs, params, seed, step, *out, *history, update_history)
+    _pair_kernel(*particles, *pairs, params, seed, step, *out, *history, update_history,
+                 *(_NO_TABLE if table is None else table))
 
 
 # fastmath without nnan/ninf: blow-ups must stay visible as non-finite numbers for the diagnosis
@@ -154,7 +160,7 @@ FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
 def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
                  force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
-                 springs, flags, overlaps, update_history):
+                 springs, flags, overlaps, update_history, pn, ph, pk, pres):
     n = pos.shape[0]
     nchunk = force_buf.shape[0]
     a = params[P_A]
@@ -209,6 +215,10 @@ def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, p
                     springs[q, 1] = 0.0
                     springs[q, 2] = 0.0
                     flags[q] = 0
+                if pres is not None:
+                    pres[q, 0] = 0.0
+                    pres[q, 1] = 0.0
+                    pres[q, 2] = 0.0
                 if r2 >= rmax2:
                     continue
                 r = math.sqrt(r2)
@@ -221,6 +231,15 @@ def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, p
                 if use_lub and r < r_lub:
                     xi_eff = max(h / a, xi_in)
                     a_sq, a_sh, a_pu = resistances(xi_eff, eta0, a)
+                    if pres is not None:
+                        pn[q, 0] = nx
+                        pn[q, 1] = ny
+                        pn[q, 2] = nz
+                        ph[q] = h
+                        pk[q] = k
+                        pres[q, 0] = a_sq
+                        pres[q, 1] = a_sh
+                        pres[q, 2] = a_pu
                     dvx = vel[j, 0] - vel[i, 0] - k * vrate
                     dvy = vel[j, 1] - vel[i, 1]
                     dvz = vel[j, 2] - vel[i, 2]
