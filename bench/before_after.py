@@ -4,8 +4,9 @@
     PYTHONPATH=src python bench/before_after.py --before OLD --implicit STATE.gsd [STATE.gsd ...] [--dt 5e-4]
 
 ``--implicit``: instead, the implicit step at a fixed Δt on each prepared state (``bench/profile_implicit.py
---json`` in a fresh process per tree and round, alternating): ms per step (wall and CPU), CG iterations per step
-and the split of the step, medians over the rounds, with after/before ratios.
+--json`` in a fresh process per tree and round, alternating; ``--extra "--friction --midpoint --rate 1"`` passes
+options on): ms per step (wall and CPU), CG iterations per step and the split of the step, medians over the
+rounds, with after/before ratios.
 
 Each measurement runs in a fresh process with the tree's ``src`` (and its own numba cache) first on the path,
 alternating before/after, so the ratio is meaningful on a shared machine. Measured: ``bench_native.cost`` (N = 2048,
@@ -53,19 +54,20 @@ def measure(tree: Path) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def measure_implicit(tree: Path, state: str, dt: float, steps: int) -> dict:
+def measure_implicit(tree: Path, state: str, dt: float, steps: int, extra: tuple = ()) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_NUM_THREADS="1")
     out = subprocess.run([sys.executable, str(HERE / "profile_implicit.py"), "--from", state, "--dt", str(dt),
-                          "--steps", str(steps), "--json"], env=env, capture_output=True, text=True, check=True)
+                          "--steps", str(steps), "--json", *extra], env=env, capture_output=True, text=True,
+                         check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def implicit_table(trees: dict, states: list, dt: float, steps: int, rounds: int) -> None:
+def implicit_table(trees: dict, states: list, dt: float, steps: int, rounds: int, extra: tuple = ()) -> None:
     for state in states:
         res = {name: [] for name in trees}
         for k in range(rounds):
             for name, tree in trees.items():
-                res[name].append(measure_implicit(tree, state, dt, steps))
+                res[name].append(measure_implicit(tree, state, dt, steps, extra))
                 r = res[name][-1]
                 print(f"round {k + 1} {name} N={r['n']}: {r['ms_per_step']:.2f} ms/step wall, "
                       f"{r['cpu_ms_per_step']:.2f} CPU, {r['cg_its_per_step']:.1f} its; {r['phases_ms']}", flush=True)
@@ -76,7 +78,7 @@ def implicit_table(trees: dict, states: list, dt: float, steps: int, rounds: int
                          for p in dict.fromkeys(k for r in rows for k in r["phases_ms"])} for name, rows in res.items()}
         b, a = med["before"], med["after"]
         n = res["after"][0]["n"]
-        print(f"\nN = {n}, Δt {dt:g} fixed, {steps} steps, medians of {rounds} rounds\n")
+        print(f"\nN = {n}, Δt {dt:g} fixed, {steps} steps {' '.join(extra)}, medians of {rounds} rounds\n")
         print("| quantity | before | after | after / before |\n|---|---|---|---|")
         for key, label in (("ms_per_step", "ms / step (wall)"), ("cpu_ms_per_step", "ms / step (CPU)"),
                            ("us_per_particle_step", "µs / particle-step (wall)"),
@@ -95,10 +97,12 @@ def main() -> None:
                     "step at a fixed Δt (profile_implicit.py) instead of the default measurements")
     ap.add_argument("--dt", type=float, default=5e-4)
     ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--extra", default="", help="more profile_implicit.py options, e.g. \"--friction --midpoint "
+                    "--rate 1\"")
     args = ap.parse_args()
     trees = {"before": args.before.resolve(), "after": HERE.parent}
     if args.implicit:
-        implicit_table(trees, args.implicit, args.dt, args.steps, args.rounds)
+        implicit_table(trees, args.implicit, args.dt, args.steps, args.rounds, tuple(args.extra.split()))
         return
     results = {name: [] for name in trees}
     for k in range(args.rounds):
