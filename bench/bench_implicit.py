@@ -143,7 +143,8 @@ def main(argv=None):
     ap.add_argument("--fractions", type=float, nargs="+", default=[0.2, 0.3], help="run.adapt_fraction values")
     ap.add_argument("--dt-max", type=float, default=1e-3)
     ap.add_argument("--cg-tolerances", type=float, nargs="+", default=[1e-4])
-    ap.add_argument("--preconditioners", nargs="+", default=["block_jacobi"])
+    ap.add_argument("--preconditioners", nargs="+", default=[None],
+                    help="[run.implicit] cg_preconditioner values (default: the tree's default)")
     ap.add_argument("--friction", action="store_true", help="frictional contacts (start from a frictional state)")
     ap.add_argument("--drift", action="store_true", help='[run.implicit] drift = "rfd" (the kT∇·R⁻¹ drift term)')
     ap.add_argument("--midpoint", action="store_true", help="[run.implicit] drift = \"midpoint\" (the drift by Fixman's "
@@ -175,12 +176,15 @@ def main(argv=None):
     for f in args.fractions:
         for pc in args.preconditioners:
             for tol in args.cg_tolerances:
-                kw = dict(adapt_fraction=f, dt_max=args.dt_max, cg_tolerance=tol, cg_preconditioner=pc,
+                kw = dict(adapt_fraction=f, dt_max=args.dt_max, cg_tolerance=tol,
                           drift="rfd" if args.drift else "midpoint" if args.midpoint else "none", **common)
+                if pc is not None:
+                    kw["cg_preconditioner"] = pc
                 warm = run_window(st, "implicit", 0.1 * args.strain, args.threads, args.rate, **kw)
                 r = run_window(st, "implicit", args.strain, args.threads, args.rate, timestep=warm["dt_last"], **kw)
                 extra = " + drift" if args.drift else " + midpoint" if args.midpoint else ""
-                r["integrator"] = f"implicit{extra}, adapt_fraction {f:g}, {pc}, cg_tolerance {tol:g}"
+                r["integrator"] = (f"implicit{extra}, adapt_fraction {f:g}, {pc or 'default preconditioner'}, "
+                                   f"cg_tolerance {tol:g}")
                 rows.append(r)
     base = rows[0]["strain_per_s"]
     print(f"N = {st.n}, φ = {st.n * np.pi / 6 / st.box.volume:.3g}, γ̇ = {args.rate:g}, "
