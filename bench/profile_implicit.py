@@ -112,6 +112,7 @@ def main(argv=None):
     for name in ("build_pairs", "compact_pairs"):
         wrap(resistance, name, "pair table")
     wrap(resistance, "block_jacobi", "blocks")
+    wrap(resistance, "blocks_from_sums", "blocks")  # (issue 27: the sums accumulated in compact_pairs)
     if hasattr(resistance, "forest"):  # the forest preconditioner (issue 27)
         wrap(resistance.forest, "build", "forest")
         wrap(resistance.forest, "factor", "forest")

@@ -161,6 +161,15 @@ def _dot(x, y):
 
 
 @njit(cache=True)
+def _is_zero(x):
+    for i in range(x.shape[0]):
+        for d in range(x.shape[1]):
+            if x[i, d] != 0.0:
+                return False
+    return True
+
+
+@njit(cache=True)
 def _chunk_sum(part):
     """The chunk sums added in chunk order (serial: the same order at any thread count)."""
     s = 0.0
@@ -231,8 +240,11 @@ def pcg(rhs, x, op, work, tol, max_it):
     row_start, neighbors, pn, pres, a, diag_t, diag_r = (op.row_start, op.neighbors, op.pn, op.pres, op.a, op.diag_t,
                                                           op.diag_r)
     r, z, p, ap, y, acc, buf = work
-    matvec(x, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
-    r[:, :] = rhs - ap
+    if _is_zero(x):  # r₀ = rhs: no product needed (A 0 = 0 exactly)
+        r[:, :] = rhs
+    else:
+        matvec(x, ap, buf, row_start, neighbors, pn, pres, a, diag_t, diag_r)
+        r[:, :] = rhs - ap
     r0 = math.sqrt(_dot(r, r))
     if r0 <= 1e-14 * math.sqrt(_dot(rhs, rhs)):
         return 0, 0.0

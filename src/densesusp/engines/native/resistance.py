@@ -9,14 +9,15 @@ Steps, as LF_DEM's Stokes solver (reset, add the blocks, complete, solve):
 
 * :meth:`ResistanceOperator.prepare` — the pair table at the state's positions (``build_pairs`` over the half
   Verlet list: n, raw gap h, z-image index k, three resistances), compacted to the lubricated pairs
-  (``compact_pairs``: row i owns ``cstart[i]:cstart[i+1]``); the preconditioner of the old table is dropped. The
+  (``compact_pairs``: row i owns ``cstart[i]:cstart[i+1]``; it also sums each particle's diagonal-block terms);
+  the preconditioner of the old table is dropped. The
   implicit step instead has the force evaluation's pair pass fill the per-slot table (:meth:`slots`, then
   :meth:`compact`), so the geometry is computed once per step.
 * :meth:`~ResistanceOperator.apply` — y = (diag(m/Δt + ζ_t, I/Δt + ζ_r) + R_pair) x (``matvec``; ``inertia =
   False``: R alone), with per-chunk buffers so Newton's third law needs no atomics and the result does not depend on
   the thread count.
 * :meth:`~ResistanceOperator.solve` — PCG (:mod:`.pcg`) to ‖r‖ ≤ tolerance ‖r₀‖ from the given initial guess; the
-  6×6 blocks (``block_jacobi``) and, for the ``"forest"`` preconditioner, the spanning forest and its elimination
+  6×6 blocks (``blocks_from_sums``; ``block_jacobi`` for a displaced table) and, for the ``"forest"`` preconditioner, the spanning forest and its elimination
   (:mod:`.forest`) are built once per table and Δt.
 * :meth:`~ResistanceOperator.displace` — a second table of the same pairs at x + scale·W (``displaced_pairs``):
   the random-finite-difference tables and the midpoint's.
@@ -33,7 +34,8 @@ from ...model import INERTIA, MASS, RADIUS, drag_coefficients
 from . import forest
 from .forces import pair as pairmod
 from .pcg import FOREST, KINDS, Operator, Workspace, pcg
-from .resistance_kernels import N_BLOCK, block_jacobi, build_pairs, compact_pairs, displaced_pairs, matvec
+from .resistance_kernels import (N_BLOCK, block_jacobi, blocks_from_sums, build_pairs, compact_pairs, displaced_pairs,
+                                 matvec)
 
 N_CHUNKS = pairmod.N_CHUNKS
 FOREST_CAP = 64  # particles per tree of the forest preconditioner at most (docs/performance.md)
@@ -77,6 +79,7 @@ class ResistanceOperator:
             self.blk_buf = np.zeros((N_CHUNKS, n, N_BLOCK))
             self.inv_blocks = np.zeros((n, 6, 6))
             self.blocks = np.zeros((n, 6, 6))
+            self.sums = np.zeros((n, N_BLOCK))  # the diagonal blocks' pair sums of the table (compact_pairs)
             self._vecs = [np.zeros((n, 6)) for _ in range(6)]
             self.cstart = np.zeros(n + 1, dtype=np.int64)
             self._forest = None  # the forest preconditioner's arrays (allocated when first used)
@@ -120,7 +123,8 @@ class ResistanceOperator:
                     self.pn, self.ph, self.pk, self.pres)
         self._factored = None  # the preconditioner belongs to the previous pair table
         self.n_lubricated = compact_pairs(f.verlet.row_start, f.verlet.neighbors, self.pn, self.ph, self.pk,
-                                          self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres)
+                                          self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres,
+                                          self.sums, RADIUS)
 
     def slots(self, state, dt: float | None = None) -> tuple:
         """The per-slot arrays (pn, ph, pk, pres) for the force evaluation to fill (``ForceComputation.compute(...,
@@ -138,7 +142,8 @@ class ResistanceOperator:
         f = self.forces
         self._factored = None
         self.n_lubricated = compact_pairs(f.verlet.row_start, f.verlet.neighbors, self.pn, self.ph, self.pk,
-                                          self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres)
+                                          self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres,
+                                          self.sums, RADIUS)
 
     def table(self, which: int | None = None):
         """(unit vectors, resistances) of the table at x (None) or of displaced table 0 or 1."""
@@ -172,7 +177,11 @@ class ResistanceOperator:
         pn, pres = self.table(0 if midpoint else None)
         kind = KINDS[self.preconditioner]
         if self._factored != (dt_, dr_, midpoint, kind):
-            block_jacobi(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks, kind != FOREST)
+            if midpoint:  # the displaced table's blocks: a pass over its pairs
+                block_jacobi(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks,
+                             kind != FOREST)
+            else:  # from the sums the compaction accumulated
+                blocks_from_sums(self.sums, dt_, dr_, self.blocks, self.inv_blocks, kind != FOREST)
             if kind == FOREST:
                 self._factor_forest(pn, pres)
             self._factored = (dt_, dr_, midpoint, kind)

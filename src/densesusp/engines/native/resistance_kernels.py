@@ -52,26 +52,61 @@ def build_pairs(pos, row_start, neighbors, lx, ly, lz, shift, a, eta0, xi_in, r_
 
 
 @njit(cache=True)
-def compact_pairs(row_start, neighbors, pn, ph, pk, pres, cstart, cj, cn, ch, ck, cres):
+def compact_pairs(row_start, neighbors, pn, ph, pk, pres, cstart, cj, cn, ch, ck, cres, sums, a):
     """Copy the lubricated entries (a_sq > 0) of the per-slot tables into a compact row-sorted list: row i owns
     ``cstart[i]:cstart[i+1]``. The CG kernels then touch only lubricated pairs, contiguously (≈ 30 % of the
-    list entries of a dense suspension are beyond the lubrication cutoff). Returns the number of pairs."""
+    list entries of a dense suspension are beyond the lubrication cutoff). On the way, each particle's 17 pair sums
+    of its 6×6 diagonal block (``sums`` (N, N_BLOCK), :func:`block_jacobi`; serial, so in list order at any thread
+    count): :func:`blocks_from_sums` makes the blocks without a second pass over the pairs. Returns the number of
+    pairs."""
     n = row_start.shape[0] - 1
+    sums[:, :] = 0.0
     m = 0
     for i in range(n):
         cstart[i] = m
         for q in range(row_start[i], row_start[i + 1]):
             if pres[q, 0] == 0.0:
                 continue
-            cj[m] = neighbors[q]
+            j = neighbors[q]
+            cj[m] = j
             for d in range(3):
                 cn[m, d] = pn[q, d]
                 cres[m, d] = pres[q, d]
             ch[m] = ph[q]
             ck[m] = pk[q]
             m += 1
+            _block_terms(sums, i, j, pn[q, 0], pn[q, 1], pn[q, 2], pres[q, 0], pres[q, 1], pres[q, 2], a)
     cstart[n] = m
     return m
+
+
+@njit(inline="always", cache=True)
+def _block_terms(bb, i, j, nx, ny, nz, a_sq, a_sh, a_pu, a):
+    """One lubricated pair's terms of the 17 diagonal-block sums of i and j (:func:`block_jacobi`)."""
+    rot = a * a * a_sh + a_pu
+    e = a_sq - a_sh
+    cpl = a * a_sh
+    for t in (i, j):
+        bb[t, 0] += e * nx * nx
+        bb[t, 1] += e * nx * ny
+        bb[t, 2] += e * nx * nz
+        bb[t, 3] += e * ny * ny
+        bb[t, 4] += e * ny * nz
+        bb[t, 5] += e * nz * nz
+        bb[t, 6] += a_sh
+        bb[t, 7] += rot * nx * nx
+        bb[t, 8] += rot * nx * ny
+        bb[t, 9] += rot * nx * nz
+        bb[t, 10] += rot * ny * ny
+        bb[t, 11] += rot * ny * nz
+        bb[t, 12] += rot * nz * nz
+        bb[t, 13] += rot
+    bb[i, 14] += cpl * nx
+    bb[i, 15] += cpl * ny
+    bb[i, 16] += cpl * nz
+    bb[j, 14] -= cpl * nx
+    bb[j, 15] -= cpl * ny
+    bb[j, 16] -= cpl * nz
 
 
 @njit(inline="always", cache=True)
@@ -156,38 +191,9 @@ def block_jacobi(row_start, neighbors, pn, pres, a, diag_t, diag_r, blk_buf, inv
                 bb[i, d] = 0.0
         for i in range(lo, hi):
             for q in range(row_start[i], row_start[i + 1]):
-                a_sq = pres[q, 0]
-                if a_sq == 0.0:
+                if pres[q, 0] == 0.0:
                     continue
-                j = neighbors[q]
-                a_sh = pres[q, 1]
-                rot = a * a * a_sh + pres[q, 2]
-                nx = pn[q, 0]
-                ny = pn[q, 1]
-                nz = pn[q, 2]
-                e = a_sq - a_sh
-                cpl = a * a_sh
-                for t in (i, j):
-                    bb[t, 0] += e * nx * nx
-                    bb[t, 1] += e * nx * ny
-                    bb[t, 2] += e * nx * nz
-                    bb[t, 3] += e * ny * ny
-                    bb[t, 4] += e * ny * nz
-                    bb[t, 5] += e * nz * nz
-                    bb[t, 6] += a_sh
-                    bb[t, 7] += rot * nx * nx
-                    bb[t, 8] += rot * nx * ny
-                    bb[t, 9] += rot * nx * nz
-                    bb[t, 10] += rot * ny * ny
-                    bb[t, 11] += rot * ny * nz
-                    bb[t, 12] += rot * nz * nz
-                    bb[t, 13] += rot
-                bb[i, 14] += cpl * nx
-                bb[i, 15] += cpl * ny
-                bb[i, 16] += cpl * nz
-                bb[j, 14] -= cpl * nx
-                bb[j, 15] -= cpl * ny
-                bb[j, 16] -= cpl * nz
+                _block_terms(bb, i, neighbors[q], pn[q, 0], pn[q, 1], pn[q, 2], pres[q, 0], pres[q, 1], pres[q, 2], a)
     for rc in prange(nchunk):  # rows in chunks, the scratch allocated once per chunk (not per particle)
         acc = np.zeros(N_BLOCK)
         m = np.zeros((6, 12))
@@ -200,12 +206,30 @@ def _diagonal_block(i, n, nchunk, blk_buf, acc, m, diag_t, diag_r, blocks, inv_b
     """The 6×6 block of particle i from its chunk sums, and (``invert``) its inverse by Gauss–Jordan (``acc``,
     ``m``: scratch)."""
     acc[:] = 0.0
-    m[:, :] = 0.0
     for ch in range(nchunk):
         if (ch * n) // nchunk > i:
             break
         for d in range(N_BLOCK):
             acc[d] += blk_buf[ch, i, d]
+    _assemble(i, acc, m, diag_t, diag_r, blocks, inv_blocks, invert)
+
+
+@njit(parallel=True, cache=True)
+def blocks_from_sums(sums, diag_t, diag_r, blocks, inv_blocks, invert):
+    """The 6×6 diagonal blocks (and, if ``invert``, their inverses) from the per-particle sums
+    :func:`compact_pairs` accumulated."""
+    n = sums.shape[0]
+    nchunk = 16
+    for rc in prange(nchunk):
+        m = np.zeros((6, 12))
+        for i in range((rc * n) // nchunk, ((rc + 1) * n) // nchunk):
+            _assemble(i, sums[i], m, diag_t, diag_r, blocks, inv_blocks, invert)
+
+
+@njit(inline="always", cache=True)
+def _assemble(i, acc, m, diag_t, diag_r, blocks, inv_blocks, invert):
+    """The 6×6 block of particle i from its 17 sums ``acc`` and the diagonal, and (``invert``) its inverse."""
+    m[:, :] = 0.0
     for p in range(3):
         for q in range(3):
             k = _SYM[p][q]
