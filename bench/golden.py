@@ -48,8 +48,9 @@ SOLVE_MOVED = {  # case: (tolerance with the old preconditioner, tolerance with 
     "implicit_rfd": (1e-9, 2e-3, "default preconditioner forest: the step's and the drift's solves"),
     "implicit_midpoint": (1e-9, 2e-3, "default preconditioner forest: predictor and corrector solves"),
     "implicit_exact_sgs": (False, 1e-9, "block SGS as before; the pair table from the force pass's geometry"),
-    "implicit_friction": (None, None, "default preconditioner forest; with friction one contact forms at another step "
-                                      "(520 against 519 at the end), a discrete change beyond any solve tolerance"),
+    "implicit_friction": (None, None, "default preconditioner forest; with friction a contact event moves (measured: "
+                                      "520 against 519 contacts at the end, or a slide flag), a discrete change of "
+                                      "the forces beyond any solve tolerance"),
 }
 # The old preconditioner's rerun (False: none; None: reported only): since the step takes its pair table from the
 # force pass's geometry (fastmath) instead of build_pairs', the CG iterates move at round-off (1e-9 held, 3e-14 to

@@ -19,7 +19,8 @@ r̂_p += a_v n_v (n_v · y_v,t), then roots to leaves, z_v = y_v + a_v (n_v · z
 particle, about twice block Jacobi's cost and a small fraction of a matrix-free product.
 
 The forest: a greedy (Kruskal) pass over the lubricated pairs from the largest a_sq down, in ``N_BINS`` bins of
-half an octave of a_sq (each bin in list order: O(M), deterministic), joining two trees when their sizes sum to
+half an octave of a_sq (each bin in list order: O(M), deterministic; only the ``keep`` strongest bins are
+candidates, a_sq within 2^(keep/2) of the largest: the weaker pairs add iterations' worth of nothing but cost), joining two trees when their sizes sum to
 at most ``cap``; each tree is rooted at its smallest particle and ordered breadth first. The trees are
 independent: the factorisation and the solves run in parallel over ``CHUNKS`` fixed chunks of trees, and r·z sums
 the chunks in order, so the iterates do not depend on the thread count. The forest is rebuilt from each pair table
@@ -47,12 +48,13 @@ def _find(parent, x):
 
 
 @njit(cache=True)
-def build(cstart, cj, cres, cap, uf, size, order, rows, edge, deg, adj_start, adj, tree_start, nodes, up, up_q,
-          upk):
+def build(cstart, cj, cres, cap, keep, uf, size, order, rows, edge, deg, adj_start, adj, tree_start, nodes, up,
+          up_q, upk):
     """The forest of the compact pair table (module docstring): tree t has the particles
     ``nodes[tree_start[t]:tree_start[t+1]]`` in breadth-first order from its root; ``up[v]`` is v's parent (−1 at
     a root), ``up_q[v]`` the pair of that edge and ``upk[k]`` the place in ``nodes`` of the parent of ``nodes[k]``
-    (−1 at a root). Returns the number of trees. ``uf``, ``size``, ``deg`` (N), ``adj_start`` (N + 1), ``adj``,
+    (−1 at a root). Only the pairs of the ``keep`` strongest bins are candidate edges. Returns the number of
+    trees. ``uf``, ``size``, ``deg`` (N), ``adj_start`` (N + 1), ``adj``,
     ``edge`` (2N) and ``order``, ``rows`` (M) are scratch."""
     n = cstart.shape[0] - 1
     m = cstart[n]
@@ -70,17 +72,23 @@ def build(cstart, cj, cres, cap, uf, size, order, rows, edge, deg, adj_start, ad
         for q in range(m):
             mant, e = math.frexp(cres[q, 0])
             b = min(2 * (e_hi - e) + (1 if mant < 0.7071067811865476 else 0), N_BINS - 1)
-            rows[q] = b
-            count[b + 1] += 1
+            if b < keep:
+                rows[q] = b
+                count[b + 1] += 1
+            else:
+                rows[q] = -1
         for b in range(N_BINS):
             count[b + 1] += count[b]
+        mk = count[N_BINS]
         for q in range(m):  # counting sort: strongest bin first, list order inside a bin
-            order[count[rows[q]]] = q
-            count[rows[q]] += 1
+            b = rows[q]
+            if b >= 0:
+                order[count[b]] = q
+                count[b] += 1
         for i in range(n):
             for q in range(cstart[i], cstart[i + 1]):
                 rows[q] = i
-        for k in range(m):
+        for k in range(mk):
             q = order[k]
             i = rows[q]
             j = cj[q]

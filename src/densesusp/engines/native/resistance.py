@@ -39,6 +39,7 @@ from .resistance_kernels import (N_BLOCK, block_jacobi, blocks_from_sums, build_
 
 N_CHUNKS = pairmod.N_CHUNKS
 FOREST_CAP = 64  # particles per tree of the forest preconditioner at most (docs/performance.md)
+FOREST_KEEP_BINS = 16  # candidate edges: pairs within a factor 2^8 of the largest a_sq (measured: no more CG iterations)
 
 
 class ResistanceOperator:
@@ -50,6 +51,7 @@ class ResistanceOperator:
         self.max_iterations = max_iterations
         self.preconditioner = preconditioner  # a key of pcg.KINDS
         self.cap = FOREST_CAP
+        self.keep_bins = FOREST_KEEP_BINS
         self.n_lubricated = 0
         self.dt = dt  # the step's Δt (the integrator's, given to prepare)
         self._n = -1
@@ -208,8 +210,8 @@ class ResistanceOperator:
         f = self._forest
         uf, size, deg, adj_start, edge, adj = f["scratch"]
         order, rows = self._forest_scratch
-        f["nt"] = nt = forest.build(self.cstart, self.cj, pres, self.cap, uf, size, order, rows, edge, deg, adj_start,
-                                    adj, f["tree_start"], f["nodes"], f["up"], f["up_q"], f["upk"])
+        f["nt"] = nt = forest.build(self.cstart, self.cj, pres, self.cap, self.keep_bins, uf, size, order, rows, edge,
+                                    deg, adj_start, adj, f["tree_start"], f["nodes"], f["up"], f["up_q"], f["upk"])
         forest.factor(nt, f["tree_start"], f["nodes"], f["upk"], f["up_q"], pn, pres, self.blocks, f["work"], f["chol"],
                       f["g"], f["ea"], f["en"])
 
