@@ -100,14 +100,21 @@ def test_forces_of_a_permuted_state_are_the_same_to_round_off(friction):
         assert got == pytest.approx(want, rel=1e-12)  # the mean overlap is a sum in another order
 
 
+# The implicit cases use block Jacobi: the forest preconditioner (the default) grows its trees in list order, so
+# a sorted run builds another forest, and its CG iterates differ at the solve's tolerance, not at round-off; that
+# case ("implicit_forest") is held to SOLVE_LEVEL instead.
 RUNS = {
     "verlet": dict(run__timestep=2e-5, run__steps=120),
     "verlet_friction": dict(run__timestep=2e-5, run__steps=120, model__friction=True, shear__rate=10.0),
     "implicit_rfd_exact": dict(run__integrator="implicit", run__timestep=1e-4, run__steps=60,
-                               run__implicit__drift="rfd", run__implicit__exact_kT=True),
+                               run__implicit__drift="rfd", run__implicit__exact_kT=True,
+                               run__implicit__cg_preconditioner="block_jacobi"),
     "implicit_midpoint": dict(run__integrator="implicit", run__timestep=1e-4, run__steps=60,
-                              run__implicit__drift="midpoint"),
+                              run__implicit__drift="midpoint", run__implicit__cg_preconditioner="block_jacobi"),
+    "implicit_forest": dict(run__integrator="implicit", run__timestep=1e-4, run__steps=60,
+                            run__implicit__drift="midpoint"),
 }
+SOLVE_LEVEL = {"implicit_forest": 1000.0}  # the tolerances below × this (cg_tolerance 1e-4: measured 1.5e-8 in x)
 
 
 def _config(case, sort, **over):
@@ -132,11 +139,12 @@ def test_sorted_runs_agree_with_unsorted_ones_to_round_off(tmp_path, case):
     start = dense_state(N, 0.72 if "friction" in case else PHI, rate=RUNS[case].get("shear__rate", 1.0))
     a = _run(_config(case, False), tmp_path / "plain", start.copy())
     b = _run(_config(case, True), tmp_path / "sorted", start.copy())
+    f = SOLVE_LEVEL.get(case, 1.0)
     for name in ("positions", "velocities", "omegas"):
-        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=f * 1e-9)
     ta, tb = read_thermo(tmp_path / "plain" / "thermo.csv"), read_thermo(tmp_path / "sorted" / "thermo.csv")
     for col in ("sigma_xz", "pressure", "temperature", "sigma_xz_lubrication", "sigma_xz_brownian"):
-        np.testing.assert_allclose(tb[col], ta[col], rtol=1e-7, atol=1e-7 * np.abs(ta[col]).max())
+        np.testing.assert_allclose(tb[col], ta[col], rtol=f * 1e-7, atol=f * 1e-7 * np.abs(ta[col]).max())
     with open_gsd(tmp_path / "plain" / "trajectory.gsd") as fa, open_gsd(tmp_path / "sorted" / "trajectory.gsd") as fb:
         assert len(fa) == len(fb) >= 2
         for x, y in zip(fa, fb):
@@ -144,7 +152,8 @@ def test_sorted_runs_agree_with_unsorted_ones_to_round_off(tmp_path, case):
             for key in x.log:
                 u, v = np.asarray(x.log[key], dtype=float), np.asarray(y.log[key], dtype=float)
                 assert u.shape == v.shape, key
-                np.testing.assert_allclose(v, u, rtol=1e-6, atol=1e-6 * (np.abs(u).max() + 1e-300), err_msg=key)
+                np.testing.assert_allclose(v, u, rtol=f * 1e-6, atol=f * 1e-6 * (np.abs(u).max() + 1e-300),
+                                           err_msg=key)
     if "friction" in case:
         assert len(a.contact_pairs) > 50
         np.testing.assert_array_equal(b.contact_pairs, a.contact_pairs)

@@ -24,7 +24,9 @@ candidates, a_sq within 2^(keep/2) of the largest: the weaker pairs add iteratio
 at most ``cap``; each tree is rooted at its smallest particle and ordered breadth first. The trees are
 independent: the factorisation and the solves run in parallel over ``CHUNKS`` fixed chunks of trees, and r·z sums
 the chunks in order, so the iterates do not depend on the thread count. The forest is rebuilt from each pair table
-(a function of the state alone, so a resumed run repeats it). Measured: docs/performance.md, "Implicit step:
+(a function of the state and its row order alone, so a resumed run repeats it; a run in another row order, e.g.
+``run.spatial_sort``, grows other trees from equal-bin pairs, and agrees to the solve's tolerance, not round-off:
+tests/test_ordering.py). Measured: docs/performance.md, "Implicit step:
 before and after (issue 27)".
 """
 
