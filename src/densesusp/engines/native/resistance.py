@@ -9,17 +9,21 @@ Steps, as LF_DEM's Stokes solver (reset, add the blocks, complete, solve):
 
 * :meth:`ResistanceOperator.prepare` — the pair table at the state's positions (``build_pairs`` over the half
   Verlet list: n, raw gap h, z-image index k, three resistances), compacted to the lubricated pairs
-  (``compact_pairs``: row i owns ``cstart[i]:cstart[i+1]``); the preconditioner of the old table is dropped.
+  (``compact_pairs``: row i owns ``cstart[i]:cstart[i+1]``; it also sums each particle's diagonal-block terms);
+  the preconditioner of the old table is dropped. The
+  implicit step instead has the force evaluation's pair pass fill the per-slot table (:meth:`slots`, then
+  :meth:`compact`), so the geometry is computed once per step.
 * :meth:`~ResistanceOperator.apply` — y = (diag(m/Δt + ζ_t, I/Δt + ζ_r) + R_pair) x (``matvec``; ``inertia =
   False``: R alone), with per-chunk buffers so Newton's third law needs no atomics and the result does not depend on
   the thread count.
 * :meth:`~ResistanceOperator.solve` — PCG (:mod:`.pcg`) to ‖r‖ ≤ tolerance ‖r₀‖ from the given initial guess; the
-  6×6 blocks (``block_jacobi``) are built once per table and Δt.
+  6×6 blocks (``blocks_from_sums``; ``block_jacobi`` for a displaced table) and, for the ``"forest"`` preconditioner, the spanning forest and its elimination
+  (:mod:`.forest`) are built once per table and Δt.
 * :meth:`~ResistanceOperator.displace` — a second table of the same pairs at x + scale·W (``displaced_pairs``):
   the random-finite-difference tables and the midpoint's.
 
-The table recomputes the geometry of the pair pass without fastmath (the pair pass has it): sharing the pass's
-numbers would change the step at round-off.
+``build_pairs`` computes the geometry without fastmath, the pair pass with it: the two tables differ at round-off
+(the step's CG iterates by as much; issue 27 made the step use the pass's).
 """
 
 from __future__ import annotations
@@ -27,21 +31,27 @@ from __future__ import annotations
 import numpy as np
 
 from ...model import INERTIA, MASS, RADIUS, drag_coefficients
+from . import forest
 from .forces import pair as pairmod
-from .pcg import Operator, Workspace, pcg
-from .resistance_kernels import N_BLOCK, block_jacobi, build_pairs, compact_pairs, displaced_pairs, matvec
+from .pcg import FOREST, KINDS, Operator, Workspace, pcg
+from .resistance_kernels import (N_BLOCK, block_jacobi, blocks_from_sums, build_pairs, compact_pairs, displaced_pairs,
+                                 matvec)
 
 N_CHUNKS = pairmod.N_CHUNKS
+FOREST_CAP = 64  # particles per tree of the forest preconditioner at most (docs/performance.md)
+FOREST_KEEP_BINS = 16  # candidate edges: pairs within a factor 2^8 of the largest a_sq (measured: no more CG iterations)
 
 
 class ResistanceOperator:
     """The pair table and A = M/Δt + R of one step (module docstring), read from a ``ForceComputation``."""
 
-    def __init__(self, forces, tolerance: float, max_iterations: int, sgs: bool, dt: float):
+    def __init__(self, forces, tolerance: float, max_iterations: int, preconditioner: str, dt: float):
         self.forces = forces
         self.tolerance = tolerance
         self.max_iterations = max_iterations
-        self.sgs = sgs
+        self.preconditioner = preconditioner  # a key of pcg.KINDS
+        self.cap = FOREST_CAP
+        self.keep_bins = FOREST_KEEP_BINS
         self.n_lubricated = 0
         self.dt = dt  # the step's Δt (the integrator's, given to prepare)
         self._n = -1
@@ -71,8 +81,10 @@ class ResistanceOperator:
             self.blk_buf = np.zeros((N_CHUNKS, n, N_BLOCK))
             self.inv_blocks = np.zeros((n, 6, 6))
             self.blocks = np.zeros((n, 6, 6))
+            self.sums = np.zeros((n, N_BLOCK))  # the diagonal blocks' pair sums of the table (compact_pairs)
             self._vecs = [np.zeros((n, 6)) for _ in range(6)]
             self.cstart = np.zeros(n + 1, dtype=np.int64)
+            self._forest = None  # the forest preconditioner's arrays (allocated when first used)
             self._n = n
         m = max(self.forces.verlet.n_pairs, 1)
         if m > self._npairs:
@@ -87,6 +99,7 @@ class ResistanceOperator:
             self.ck = np.zeros(m)
             self.cres = np.zeros((m, 3))
             self._displaced = None  # the two displaced tables, allocated when a drift first asks (table())
+            self._forest_scratch = None
             self._npairs = m
 
     def coefficients(self, dt: float | None = None, inertia: bool = True) -> tuple[float, float]:
@@ -112,7 +125,27 @@ class ResistanceOperator:
                     self.pn, self.ph, self.pk, self.pres)
         self._factored = None  # the preconditioner belongs to the previous pair table
         self.n_lubricated = compact_pairs(f.verlet.row_start, f.verlet.neighbors, self.pn, self.ph, self.pk,
-                                          self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres)
+                                          self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres,
+                                          self.sums, RADIUS)
+
+    def slots(self, state, dt: float | None = None) -> tuple:
+        """The per-slot arrays (pn, ph, pk, pres) for the force evaluation to fill (``ForceComputation.compute(...,
+        table=...)``) at the state's positions, the list built if needed; then :meth:`compact`."""
+        f = self.forces
+        if f.verlet.row_start is None:
+            f.rebuild(state)
+        self.allocate(state.n)
+        self.dt = self.dt if dt is None else dt
+        return self.pn, self.ph, self.pk, self.pres
+
+    def compact(self) -> None:
+        """The compact table from the per-slot arrays the force evaluation filled (:meth:`slots`); the preconditioner
+        of the old table is dropped."""
+        f = self.forces
+        self._factored = None
+        self.n_lubricated = compact_pairs(f.verlet.row_start, f.verlet.neighbors, self.pn, self.ph, self.pk,
+                                          self.pres, self.cstart, self.cj, self.cn, self.ch, self.ck, self.cres,
+                                          self.sums, RADIUS)
 
     def table(self, which: int | None = None):
         """(unit vectors, resistances) of the table at x (None) or of displaced table 0 or 1."""
@@ -144,9 +177,45 @@ class ResistanceOperator:
         dt_, dr_ = self.coefficients(dt)
         rs, nb = self.cstart, self.cj
         pn, pres = self.table(0 if midpoint else None)
-        if self._factored != (dt_, dr_, midpoint):
-            block_jacobi(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks)
-            self._factored = (dt_, dr_, midpoint)
-        return pcg(rhs, x, Operator(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blocks, self.inv_blocks, self.sgs),
-                   Workspace(*self._vecs, self.buf), self.tolerance if tolerance is None else tolerance,
+        kind = KINDS[self.preconditioner]
+        if self._factored != (dt_, dr_, midpoint, kind):
+            if midpoint:  # the displaced table's blocks: a pass over its pairs
+                block_jacobi(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blk_buf, self.inv_blocks, self.blocks,
+                             kind != FOREST)
+            else:  # from the sums the compaction accumulated
+                blocks_from_sums(self.sums, dt_, dr_, self.blocks, self.inv_blocks, kind != FOREST)
+            if kind == FOREST:
+                self._factor_forest(pn, pres)
+            self._factored = (dt_, dr_, midpoint, kind)
+        f = self._forest if kind == FOREST else self._no_forest()
+        op = Operator(rs, nb, pn, pres, RADIUS, dt_, dr_, self.blocks, self.inv_blocks, kind, f["nt"], f["tree_start"],
+                      f["nodes"], f["upk"], f["chol"], f["g"], f["ea"], f["en"], f["y"])
+        return pcg(rhs, x, op, Workspace(*self._vecs, self.buf), self.tolerance if tolerance is None else tolerance,
                    self.max_iterations)
+
+    def _factor_forest(self, pn, pres) -> None:
+        """The spanning forest of the current table and its elimination (:mod:`.forest`)."""
+        n = self._n
+        i64 = np.int64
+        if self._forest is None:
+            self._forest = {"nt": 0, "tree_start": np.zeros(n + 1, i64), "nodes": np.zeros(n, i64),
+                            "up": np.zeros(n, i64), "up_q": np.zeros(n, i64), "upk": np.zeros(n, i64),
+                            "chol": np.zeros((n, 21)), "g": np.zeros((n, 6)), "work": np.zeros((n, 3, 3)),
+                            "ea": np.zeros(n), "en": np.zeros((n, 3)), "y": np.zeros((n, 6)),
+                            "scratch": [np.zeros(n, i64) for _ in range(3)] + [np.zeros(n + 1, i64),
+                                                                               np.zeros(2 * n, i64),
+                                                                               np.zeros(2 * n, i64)]}
+        if self._forest_scratch is None:
+            self._forest_scratch = (np.zeros(self._npairs, i64), np.zeros(self._npairs, i64))
+        f = self._forest
+        uf, size, deg, adj_start, edge, adj = f["scratch"]
+        order, rows = self._forest_scratch
+        f["nt"] = nt = forest.build(self.cstart, self.cj, pres, self.cap, self.keep_bins, uf, size, order, rows, edge,
+                                    deg, adj_start, adj, f["tree_start"], f["nodes"], f["up"], f["up_q"], f["upk"])
+        forest.factor(nt, f["tree_start"], f["nodes"], f["upk"], f["up_q"], pn, pres, self.blocks, f["work"], f["chol"],
+                      f["g"], f["ea"], f["en"])
+
+    def _no_forest(self) -> dict:
+        z = self.cstart[:1]
+        v = self._vecs[0][:1]
+        return {"nt": 0, "tree_start": z, "nodes": z, "upk": z, "chol": v, "g": v, "ea": v[0], "en": v, "y": v}
