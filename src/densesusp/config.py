@@ -181,6 +181,9 @@ class ImplicitSettings:
     dt_max: float = 1e-3
     adapt_fraction: float = 0.2  # largest drift per step, as a fraction of the gap (and of d)
     adapt_gap_floor: float = 0.05  # gaps below this count as this in the Δt criterion (d); 0: h_in
+    # the criterion is the median of its maxima over blocks of this many particles (capped): the step of a system of
+    # this size at any N (engines/native/dt_criterion.py); 0: the maximum over all particles
+    adapt_over: int = 2048
     exact_kT: bool = False  # add R w to the noise: exact kT at any Δt (see docs/implicit.md)
     # the Brownian drift kT∇·R⁻¹: "none"; "rfd" (random finite difference: exact configurations); "midpoint"
     # (R at the predicted midpoint, Fixman: the same drift, larger steps with friction)
@@ -202,6 +205,9 @@ class ImplicitSettings:
         _check(p + "adapt_fraction", self.adapt_fraction, 0 < self.adapt_fraction <= 0.5, "0 < adapt_fraction <= 0.5")
         _check(p + "adapt_gap_floor", self.adapt_gap_floor, 0 <= self.adapt_gap_floor <= 0.5,
                "0 <= adapt_gap_floor <= 0.5 d (0: the inner lubrication gap h_in)")
+        _check(p + "adapt_over", self.adapt_over,
+               isinstance(self.adapt_over, int) and not isinstance(self.adapt_over, bool) and self.adapt_over >= 0,
+               "an integer >= 0 (particles per block of the Δt criterion; 0: all particles)")
         _check(p + "drift", self.drift, self.drift in DRIFTS, f"one of {DRIFTS}")
 
 

@@ -39,10 +39,12 @@ The Brownian drift kT ∇·R⁻¹, ``drift`` (docs/implicit.md gives the bias ea
 
 Adaptive step (``adaptive = true``), Δu_n the normal relative velocity of a lubricated pair, v' = v − u∞:
 
-    rate = max( max_pairs |Δu_n| / max(h, h_floor),  max_i |v'_i| / d )
+    r_i = max( max_{pairs of i} |Δu_n| / max(h, h_floor),  |v'_i| / d ),   rate = max_i r_i   (N < 2 N_ref)
     Δt_next = clip( min(GROW Δt, adapt_fraction / rate), dt_min, dt_max )
 
-h_floor = ``adapt_gap_floor`` (0: h_in). The strain advances by γ̇Δt with the Δt used; the current Δt travels in
+h_floor = ``adapt_gap_floor`` (0: h_in). From N = 2 N_ref (N_ref = ``adapt_over``, 2048; 0: never) the rate is the
+median of the maxima of blocks of N_ref rows, capped at CAP = 2 below the overall maximum (:mod:`.dt_criterion`):
+the step of an N_ref system at any N. The strain advances by γ̇Δt with the Δt used; the current Δt travels in
 checkpoints (``saved()``) so a resumed run continues bit for bit. Thermo rows gain ``dt``, ``cg_iterations``,
 ``cg_residual``.
 """
@@ -55,6 +57,7 @@ import numpy as np
 from numba import njit, prange
 
 from ...model import F_BROWN, F_LUB, INERTIA, MASS, RADIUS
+from .dt_criterion import criterion_rate, particle_rates
 from .forces.compute import ForceResult
 from .forces.lubrication import lubrication_pair
 from .integrators import drift
@@ -67,29 +70,6 @@ STREAM_DRIFT = np.uint64(0x13579BDF)
 RFD_DELTA = 1e-5  # d: the random-finite-difference step of the drift term
 # A⁻¹W for the drift need not be as accurate as the step's solve (docs/implicit.md, "The drift correction")
 RFD_CG_LOOSER, RFD_CG_TOLERANCE = 100.0, 1e-2
-
-
-@njit(parallel=True, cache=True)
-def displacement_rate(u, pos, row_start, neighbors, pn, ph, pk, pres, h_floor, rate, vjump):
-    """max( max_pairs |Δu_n| / max(h, h_floor),  max_i |v_i − u∞(r_i)| / d ) for the adaptive step (d = 1)."""
-    n = u.shape[0]
-    best = np.zeros(n)
-    for i in prange(n):
-        vx = u[i, 0] - rate * pos[i, 2]
-        w = math.sqrt(vx * vx + u[i, 1] * u[i, 1] + u[i, 2] * u[i, 2])
-        for q in range(row_start[i], row_start[i + 1]):
-            if pres[q, 0] == 0.0:
-                continue
-            j = neighbors[q]
-            dun = ((u[j, 0] - u[i, 0] - pk[q] * vjump) * pn[q, 0] + (u[j, 1] - u[i, 1]) * pn[q, 1]
-                   + (u[j, 2] - u[i, 2]) * pn[q, 2])
-            g = abs(dun) / max(ph[q], h_floor)
-            if g > w:
-                w = g
-        if w != w:
-            w = math.inf
-        best[i] = w
-    return best.max()
 
 
 @njit(parallel=True, cache=True)
@@ -172,6 +152,8 @@ class ImplicitPairDrag:
         self.dt_max = options.dt_max
         self.fraction = options.adapt_fraction
         self.gap_floor = options.adapt_gap_floor
+        self.adapt_over = options.adapt_over
+        self.rates = np.zeros(0)  # r_i of the last Δt criterion, per row (dt_criterion.py)
         self.exact_kT = options.exact_kT
         self.drift = options.drift
         self.dt = self.timestep = dt  # the next step's Δt; the last step's
@@ -352,8 +334,12 @@ class ImplicitPairDrag:
         res = self.resistance
         rate = self.rate
         h_floor = self.gap_floor if self.gap_floor > 0 else self.forces.xi_in * RADIUS
-        g = displacement_rate(self.u, state.positions, res.cstart, res.cj, res.cn, res.ch, res.ck, res.cres,
-                              h_floor, rate, rate * state.box.lz)
+        if len(self.rates) != state.n:
+            self.rates = np.zeros(state.n)
+        rates = self.rates
+        particle_rates(self.u, state.positions, res.cstart, res.cj, res.cn, res.ch, res.ck, res.cres, h_floor, rate,
+                       rate * state.box.lz, rates)
+        g = criterion_rate(rates, self.adapt_over)
         target = self.fraction / g if g > 0 else self.dt_max
         return float(min(max(min(GROW * self.dt, target), self.dt_min), self.dt_max))
 

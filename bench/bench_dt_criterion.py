@@ -1,0 +1,109 @@
+"""The adaptive Δt criterion of the implicit step at different N (engines/native/dt_criterion.py): one run per call.
+
+    python bench/bench_dt_criterion.py run --from PREPARED.gsd --out DIR [--over 2048] [--strain 5] [--rate 10]
+    python bench/bench_dt_criterion.py summary DIR [DIR ...] [--from-strain 1]
+
+``run``: examples/implicit.toml (frictionless, φ = 0.54) from the given state at γ̇ = ``--rate`` to ``--strain``, one
+thread, thermo every 5 steps, ``run.implicit.adapt_over = --over`` (0: the maximum over all particles). Beside the
+run it records, after every step, in DIR/criterion.csv: the Δt chosen for the next step, the largest r_i and the
+99.9 % quantile of the r_i (dt_criterion.py: the rate at which a particle's fastest pair closes its floored gap, or
+|v'|/d) and the close pairs (lubricated pairs at h < 0.01 d, the Yukawa length) per particle. Δt_next × r_i is the
+fraction of its floored gap that particle's fastest pair closes in the next step (x^{n+2} = x^{n+1} + Δt U^{n+1}).
+
+``summary``: a Markdown row per run over strain ≥ ``--from-strain``: steps, mean Δt, η_r, P, kinetic T (block means
+with standard errors, 10 blocks), close pairs per particle, and the largest approach per step as a fraction of the
+gap: its maximum over the steps and over all particle-steps its 99.9 % quantile (from the per-step quantiles).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+CLOSE = 0.01  # d: a "close pair" (frictionless near-contact) is a lubricated pair at h < the Yukawa length
+
+
+def run(args) -> None:
+    from densesusp import simulation
+    from densesusp.config import RunConfig
+    from densesusp.engines.native.implicit import ImplicitPairDrag
+
+    rows = []
+    original = ImplicitPairDrag.next_dt
+
+    def recording(self, state):
+        dt = original(self, state)
+        r = self.rates
+        res = self.resistance
+        live = res.cres[: res.cstart[-1], 0] != 0.0
+        close = int(np.count_nonzero(live & (res.ch[: res.cstart[-1]] < CLOSE)))
+        rows.append((state.step, self.timestep, dt, float(r.max()), float(np.quantile(r, 0.999)),
+                     2.0 * close / state.n))
+        return dt
+
+    ImplicitPairDrag.next_dt = recording
+    cfg = RunConfig.load(Path(__file__).resolve().parent.parent / "examples" / "implicit.toml").replace({
+        "shear.rate": args.rate, "shear.strain": args.strain, "run.threads": 1, "run.sample_every": 5,
+        "run.trajectory_every": 100000, "run.checkpoint_every": 100000, "run.progress": False,
+        "run.implicit.adapt_over": args.over})
+    t0 = time.time()
+    simulation.run(cfg, args.out, from_state=args.from_state)
+    wall = time.time() - t0
+    with open(Path(args.out) / "criterion.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["step", "dt", "dt_next", "r_max", "r_q999", "close_pairs"])
+        w.writerows(rows)
+    n = simulation.load_start(args.from_state).n
+    (Path(args.out) / "criterion.json").write_text(json.dumps({"n": n, "adapt_over": args.over, "wall_s": wall}))
+    print(f"{args.out}: {len(rows)} steps in {wall:.0f} s")
+
+
+def summary(args) -> None:
+    from densesusp.analysis.rheology import block_average
+    from densesusp.io.thermo import read_thermo
+
+    print("| run | N | adapt_over | steps | mean Δt | η_r | P | kinetic T | close pairs / particle | worst approach "
+          "per step: mean, max | 99.9 % quantile per step: mean |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for d in args.dirs:
+        d = Path(d)
+        t = read_thermo(d / "thermo.csv")
+        c = np.genfromtxt(d / "criterion.csv", delimiter=",", names=True)
+        meta = json.loads((d / "criterion.json").read_text())
+        keep = t["strain"] >= args.from_strain
+        ck = c["step"] >= t["step"][keep][0]
+        worst = c["dt_next"][ck] * c["r_max"][ck]
+        q999 = c["dt_next"][ck] * c["r_q999"][ck]
+        cells = []
+        for col in ("eta_r", "pressure", "temperature"):
+            m, e = block_average(t[col][keep])
+            cells.append(f"{m:.2f} ± {e:.2f}")
+        close, close_e = block_average(c["close_pairs"][ck])
+        print(f"| {d.name} | {meta['n']} | {meta['adapt_over']} | {ck.sum()} | {c['dt'][ck].mean():.3e} | "
+              + " | ".join(cells) + f" | {close:.3f} ± {close_e:.3f} | {worst.mean():.3f}, {worst.max():.3f} | "
+              f"{q999.mean():.3f} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--from", dest="from_state", required=True)
+    r.add_argument("--out", required=True)
+    r.add_argument("--over", type=int, default=2048)
+    r.add_argument("--strain", type=float, default=5.0)
+    r.add_argument("--rate", type=float, default=10.0)
+    s = sub.add_parser("summary")
+    s.add_argument("dirs", nargs="+")
+    s.add_argument("--from-strain", type=float, default=1.0)
+    args = ap.parse_args()
+    (run if args.cmd == "run" else summary)(args)
+
+
+if __name__ == "__main__":
+    main()
