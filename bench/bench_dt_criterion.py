@@ -1,16 +1,17 @@
 """The adaptive Δt criterion of the implicit step at different N (engines/native/dt_criterion.py): one run per call.
 
     python bench/bench_dt_criterion.py run --from PREPARED.gsd --out DIR [--over 2048] [--strain 5] [--rate 10]
-    python bench/bench_dt_criterion.py summary DIR [DIR ...] [--from-strain 1]
+    python bench/bench_dt_criterion.py summary DIR [DIR ...] [--from-strain 1] [--to-strain INF]
 
 ``run``: examples/implicit.toml (frictionless, φ = 0.54) from the given state at γ̇ = ``--rate`` to ``--strain``, one
 thread, thermo every 5 steps, ``run.implicit.adapt_over = --over`` (0: the maximum over all particles). Beside the
 run it records, after every step, in DIR/criterion.csv: the Δt chosen for the next step, the largest r_i and the
 99.9 % quantile of the r_i (dt_criterion.py: the rate at which a particle's fastest pair closes its floored gap, or
-|v'|/d) and the close pairs (lubricated pairs at h < 0.01 d, the Yukawa length) per particle. Δt_next × r_i is the
+|v'|/d), the close pairs (lubricated pairs at h < 0.01 d, the Yukawa length) per particle and the maxima of the
+blocks of ``--over`` rows (2048 with ``--over 0``), ";"-separated. Δt_next × r_i is the
 fraction of its floored gap that particle's fastest pair closes in the next step (x^{n+2} = x^{n+1} + Δt U^{n+1}).
 
-``summary``: a Markdown row per run over strain ≥ ``--from-strain``: steps, mean Δt, η_r, P, kinetic T (block means
+``summary``: a Markdown row per run over the strain window [``--from-strain``, ``--to-strain``]: steps, mean Δt, η_r, P, kinetic T (block means
 with standard errors, 10 blocks), close pairs per particle, and the largest approach per step as a fraction of the
 gap: its maximum over the steps and over all particle-steps its 99.9 % quantile (from the per-step quantiles).
 """
@@ -31,6 +32,7 @@ CLOSE = 0.01  # d: a "close pair" (frictionless near-contact) is a lubricated pa
 def run(args) -> None:
     from densesusp import simulation
     from densesusp.config import RunConfig
+    from densesusp.engines.native.dt_criterion import block_maxima
     from densesusp.engines.native.implicit import ImplicitPairDrag
 
     rows = []
@@ -42,8 +44,9 @@ def run(args) -> None:
         res = self.resistance
         live = res.cres[: res.cstart[-1], 0] != 0.0
         close = int(np.count_nonzero(live & (res.ch[: res.cstart[-1]] < CLOSE)))
+        blocks = ";".join(f"{m:.6g}" for m in block_maxima(r, args.over or 2048))
         rows.append((state.step, self.timestep, dt, float(r.max()), float(np.quantile(r, 0.999)),
-                     2.0 * close / state.n))
+                     2.0 * close / state.n, blocks))
         return dt
 
     ImplicitPairDrag.next_dt = recording
@@ -56,7 +59,7 @@ def run(args) -> None:
     wall = time.time() - t0
     with open(Path(args.out) / "criterion.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["step", "dt", "dt_next", "r_max", "r_q999", "close_pairs"])
+        w.writerow(["step", "dt", "dt_next", "r_max", "r_q999", "close_pairs", "block_maxima"])
         w.writerows(rows)
     n = simulation.load_start(args.from_state).n
     (Path(args.out) / "criterion.json").write_text(json.dumps({"n": n, "adapt_over": args.over, "wall_s": wall}))
@@ -73,10 +76,10 @@ def summary(args) -> None:
     for d in args.dirs:
         d = Path(d)
         t = read_thermo(d / "thermo.csv")
-        c = np.genfromtxt(d / "criterion.csv", delimiter=",", names=True)
+        c = np.genfromtxt(d / "criterion.csv", delimiter=",", names=True, usecols=range(6))
         meta = json.loads((d / "criterion.json").read_text())
-        keep = t["strain"] >= args.from_strain
-        ck = c["step"] >= t["step"][keep][0]
+        keep = (t["strain"] >= args.from_strain) & (t["strain"] <= args.to_strain)
+        ck = (c["step"] >= t["step"][keep][0]) & (c["step"] <= t["step"][keep][-1])
         worst = c["dt_next"][ck] * c["r_max"][ck]
         q999 = c["dt_next"][ck] * c["r_q999"][ck]
         cells = []
@@ -101,6 +104,7 @@ def main() -> None:
     s = sub.add_parser("summary")
     s.add_argument("dirs", nargs="+")
     s.add_argument("--from-strain", type=float, default=1.0)
+    s.add_argument("--to-strain", type=float, default=float("inf"))
     args = ap.parse_args()
     (run if args.cmd == "run" else summary)(args)
 

@@ -163,3 +163,31 @@ def test_the_criterion_does_not_shrink_with_n_on_replicated_states(small_rates, 
     assert 0.88 < typical / new < 1.12, typical / new  # Δt_new / Δt_small
     assert typical / old < 0.85, typical / old  # Δt_old / Δt_small
     assert new > old / CAP  # the median, not the cap, sets it
+
+
+# ---------------------------------------------------------------- several blocks in a sorted run: resume, strain
+def test_a_sorted_run_with_several_blocks_resumes_bit_for_bit_and_steps_further(tmp_path, monkeypatch):
+    """N = 400 in spatial order with adapt_over = 64 (6 blocks of 66–67 rows, re-sorted at every checkpoint): a run
+    killed after a checkpoint and resumed is bit-identical to the uninterrupted one, and over the same steps it
+    covers more strain than the maximum over all particles (adapt_over = 0) would."""
+    from conftest import run_until_killed
+    from densesusp import simulation
+    from densesusp.io.thermo import read_thermo
+
+    def cfg(over):
+        return base_config(system__n_particles=400, system__volume_fraction=0.54, shear__rate=RATE,
+                           run__integrator="implicit", run__timestep=1e-4, run__steps=60, run__sample_every=10,
+                           run__trajectory_every=30, run__checkpoint_every=20, run__progress=False, run__threads=1,
+                           run__spatial_sort=True, run__implicit__adapt_over=over)
+
+    start = dense_state(400, 0.54, seed=2, rate=RATE)
+    start.velocities *= 3.0
+    full = simulation.run(cfg(64), tmp_path / "full", start.copy(), progress=False, prepare_log=lambda m: None)
+    run_until_killed(monkeypatch, cfg(64), tmp_path / "part", start.copy(), 30)
+    resumed = simulation.run(cfg(64), tmp_path / "part", None, progress=False, prepare_log=lambda m: None)
+    for name in ("positions", "velocities", "omegas"):
+        np.testing.assert_array_equal(getattr(resumed, name), getattr(full, name))
+    assert (tmp_path / "full" / "thermo.csv").read_bytes() == (tmp_path / "part" / "thermo.csv").read_bytes()
+    simulation.run(cfg(0), tmp_path / "all", start.copy(), progress=False, prepare_log=lambda m: None)
+    blocks, everything = (read_thermo(tmp_path / d / "thermo.csv") for d in ("full", "all"))
+    assert blocks["dt"][-1] > 1.05 * everything["dt"][-1] and blocks["strain"][-1] > everything["strain"][-1]
