@@ -1,9 +1,11 @@
 """The adaptive Δt criterion of the implicit step (engines/native/dt_criterion.py): the block statistic and its cap
 on crafted rates, the old maximum kept bit for bit below 2 N_ref, and a criterion that does not shrink with N on
-replicated states where the maximum over all particles does."""
+replicated states where the maximum over all particles does; several blocks in a sorted run resume bit for bit
+and give the same bits on 1 and 2 threads."""
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from numba import njit
@@ -191,3 +193,22 @@ def test_a_sorted_run_with_several_blocks_resumes_bit_for_bit_and_steps_further(
     simulation.run(cfg(0), tmp_path / "all", start.copy(), progress=False, prepare_log=lambda m: None)
     blocks, everything = (read_thermo(tmp_path / d / "thermo.csv") for d in ("full", "all"))
     assert blocks["dt"][-1] > 1.05 * everything["dt"][-1] and blocks["strain"][-1] > everything["strain"][-1]
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_the_block_criterion_does_not_depend_on_the_thread_count():
+    """adapt_over = 64 at N = 400 (6 blocks): 1 and 2 threads give the same Δt sequence and the same bits."""
+    from densesusp.engines.base import QuietObserver
+
+    out = []
+    for threads in (1, 2):
+        st = dense_state(400, 0.54, seed=2, rate=RATE)
+        st.velocities *= 3.0
+        cfg = base_config(system__n_particles=400, system__volume_fraction=0.54, run__integrator="implicit",
+                          run__timestep=1e-4, shear__rate=RATE, run__implicit__adapt_over=64)
+        eng = NativeEngine(cfg, threads=threads)
+        eng.run(st, 30, QuietObserver())
+        out.append((st.positions.copy(), st.velocities.copy(), eng.integrator.dt))
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
