@@ -3,17 +3,19 @@
     python bench/bench_dt_criterion.py run --from PREPARED.gsd --out DIR [--over 2048] [--strain 5] [--rate 10]
     python bench/bench_dt_criterion.py summary DIR [DIR ...] [--from-strain 1] [--to-strain INF]
 
-``run``: examples/implicit.toml (frictionless, φ = 0.54) from the given state at γ̇ = ``--rate`` to ``--strain``, one
-thread, thermo every 5 steps, ``run.implicit.adapt_over = --over`` (0: the maximum over all particles). Beside the
-run it records, after every step, in DIR/criterion.csv: the Δt chosen for the next step, the largest r_i and the
-99.9 % quantile of the r_i (dt_criterion.py: the rate at which a particle's fastest pair closes its floored gap, or
-|v'|/d), the close pairs (lubricated pairs at h < 0.01 d, the Yukawa length) per particle and the maxima of the
-blocks of ``--over`` rows (2048 with ``--over 0``), ";"-separated. Δt_next × r_i is the
-fraction of its floored gap that particle's fastest pair closes in the next step (x^{n+2} = x^{n+1} + Δt U^{n+1}).
+``run``: examples/implicit.toml (frictionless, φ = 0.54; ``--set model.friction=true`` and other overrides) from the
+given state at γ̇ = ``--rate`` to ``--strain``, one thread, thermo every 5 steps, ``run.implicit.adapt_over =
+--over`` (0: the maximum over all particles). Beside the run it records, after every step, in DIR/criterion.csv:
+the Δt chosen for the next step, the largest r_i and the 99.9 % quantile of the r_i (dt_criterion.py: the rate at
+which a particle's fastest pair closes its floored gap, or |v'|/d), the close pairs (lubricated pairs at h < 0.01 d,
+the Yukawa length) per particle and the maxima of the blocks of ``--over`` rows (2048 with ``--over 0``),
+";"-separated. Δt_next × r_i is the fraction of its floored gap that particle's fastest pair closes in the next step
+(x^{n+2} = x^{n+1} + Δt U^{n+1}).
 
-``summary``: a Markdown row per run over the strain window [``--from-strain``, ``--to-strain``]: steps, mean Δt, η_r, P, kinetic T (block means
-with standard errors, 10 blocks), close pairs per particle, and the largest approach per step as a fraction of the
-gap: its maximum over the steps and over all particle-steps its 99.9 % quantile (from the per-step quantiles).
+``summary``: a Markdown row per run over the strain window [``--from-strain``, ``--to-strain``]: steps, mean Δt, η_r,
+P, kinetic T, the frictional contacts (with friction; block means with standard errors, 10 blocks), close pairs per
+particle, the largest approach fraction of a step (mean and maximum over the steps) and its 99.9 % quantile over
+the particles (mean over the steps).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import argparse
 import csv
 import json
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +56,8 @@ def run(args) -> None:
     cfg = RunConfig.load(Path(__file__).resolve().parent.parent / "examples" / "implicit.toml").replace({
         "shear.rate": args.rate, "shear.strain": args.strain, "run.threads": 1, "run.sample_every": 5,
         "run.trajectory_every": 100000, "run.checkpoint_every": 100000, "run.progress": False,
-        "run.implicit.adapt_over": args.over})
+        "run.implicit.adapt_over": args.over,
+        **{k: tomllib.loads(f"v = {v}")["v"] for k, v in (kv.split("=", 1) for kv in args.set)}})
     t0 = time.time()
     simulation.run(cfg, args.out, from_state=args.from_state)
     wall = time.time() - t0
@@ -70,9 +74,9 @@ def summary(args) -> None:
     from densesusp.analysis.rheology import block_average
     from densesusp.io.thermo import read_thermo
 
-    print("| run | N | adapt_over | steps | mean Δt | η_r | P | kinetic T | close pairs / particle | worst approach "
-          "per step: mean, max | 99.9 % quantile per step: mean |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| run | N | adapt_over | steps | mean Δt | η_r | P | kinetic T | contacts | close pairs / particle | worst "
+          "approach per step: mean, max | 99.9 % quantile per step: mean |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for d in args.dirs:
         d = Path(d)
         t = read_thermo(d / "thermo.csv")
@@ -83,9 +87,9 @@ def summary(args) -> None:
         worst = c["dt_next"][ck] * c["r_max"][ck]
         q999 = c["dt_next"][ck] * c["r_q999"][ck]
         cells = []
-        for col in ("eta_r", "pressure", "temperature"):
-            m, e = block_average(t[col][keep])
-            cells.append(f"{m:.2f} ± {e:.2f}")
+        for col in ("eta_r", "pressure", "temperature", "contacts"):
+            m, e = block_average(t[col][keep]) if col in t else (float("nan"), float("nan"))
+            cells.append(f"{m:.2f} ± {e:.2f}" if col in t else "–")
         close, close_e = block_average(c["close_pairs"][ck])
         print(f"| {d.name} | {meta['n']} | {meta['adapt_over']} | {ck.sum()} | {c['dt'][ck].mean():.3e} | "
               + " | ".join(cells) + f" | {close:.3f} ± {close_e:.3f} | {worst.mean():.3f}, {worst.max():.3f} | "
@@ -101,6 +105,8 @@ def main() -> None:
     r.add_argument("--over", type=int, default=2048)
     r.add_argument("--strain", type=float, default=5.0)
     r.add_argument("--rate", type=float, default=10.0)
+    r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="another config override, e.g. model.friction=true")
     s = sub.add_parser("summary")
     s.add_argument("dirs", nargs="+")
     s.add_argument("--from-strain", type=float, default=1.0)
