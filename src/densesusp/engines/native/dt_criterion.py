@@ -5,9 +5,9 @@ Lees–Edwards jump included), h its gap, v' = v − u∞:
 
     r_i = max( |v'_i| / d,  max_{pairs of row i} |Δu_n| / max(h, h_floor) )
 
-the rate at which the fastest of its pairs closes its (floored) gap. Today's criterion was rate = max_i r_i, a
-maximum over all N particles; at fixed accuracy per pair it grows with N by extreme-value statistics (≈ 20 % smaller
-Δt at N = 108,000 than at 2048, docs/implicit.md "A Δt criterion that does not shrink with N"). Instead:
+the rate at which the fastest of its pairs closes its (floored) gap. The criterion was rate = max_i r_i, a maximum
+over all N particles; at fixed accuracy per pair it grows with N by extreme-value statistics (a 22 % smaller Δt at
+N = 108,000 than at 2048, docs/implicit.md "The criterion at large N"). Instead:
 
     B = max(1, N // N_ref) blocks of consecutive rows, block b = rows floor(bN/B) … floor((b+1)N/B) − 1
     m_b = max_{i in block b} r_i
