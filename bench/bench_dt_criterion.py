@@ -13,7 +13,7 @@ the Yukawa length) per particle and the maxima of the blocks of ``--over`` rows 
 (x^{n+2} = x^{n+1} + Δt U^{n+1}).
 
 ``summary``: a Markdown row per run over the strain window [``--from-strain``, ``--to-strain``]: steps, mean Δt, η_r,
-P, kinetic T, the frictional contacts (with friction; block means with standard errors, 10 blocks), close pairs per
+P, kinetic T, the frictional contact pairs per particle (with friction; block means with standard errors, 10 blocks), close pairs per
 particle, the largest approach fraction of a step (mean and maximum over the steps) and its 99.9 % quantile over
 the particles (mean over the steps).
 """
@@ -74,9 +74,11 @@ def summary(args) -> None:
     from densesusp.analysis.rheology import block_average
     from densesusp.io.thermo import read_thermo
 
-    print("| run | N | adapt_over | steps | mean Δt | η_r | P | kinetic T | contacts | close pairs / particle | worst "
-          "approach per step: mean, max | 99.9 % quantile per step: mean |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    friction = any("contacts" in read_thermo(Path(d) / "thermo.csv") for d in args.dirs)
+    columns = ("eta_r", "pressure", "temperature") + (("contacts",) if friction else ())
+    print("| run | N | adapt_over | steps | mean Δt | η_r | P | kinetic T | " + ("contacts / particle | " if friction
+          else "") + "close pairs / particle | worst approach per step: mean, max | 99.9 % quantile per step: mean |")
+    print("|---" * (11 + friction) + "|")
     for d in args.dirs:
         d = Path(d)
         t = read_thermo(d / "thermo.csv")
@@ -87,9 +89,13 @@ def summary(args) -> None:
         worst = c["dt_next"][ck] * c["r_max"][ck]
         q999 = c["dt_next"][ck] * c["r_q999"][ck]
         cells = []
-        for col in ("eta_r", "pressure", "temperature", "contacts"):
-            m, e = block_average(t[col][keep]) if col in t else (float("nan"), float("nan"))
-            cells.append(f"{m:.2f} ± {e:.2f}" if col in t else "–")
+        for col in columns:
+            if col not in t:
+                cells.append("–")
+                continue
+            scale = 1.0 / meta["n"] if col == "contacts" else 1.0  # contact pairs per particle
+            m, e = block_average(scale * t[col][keep])
+            cells.append(f"{m:.3f} ± {e:.3f}" if col == "contacts" else f"{m:.2f} ± {e:.2f}")
         close, close_e = block_average(c["close_pairs"][ck])
         print(f"| {d.name} | {meta['n']} | {meta['adapt_over']} | {ck.sum()} | {c['dt'][ck].mean():.3e} | "
               + " | ".join(cells) + f" | {close:.3f} ± {close_e:.3f} | {worst.mean():.3f}, {worst.max():.3f} | "
