@@ -67,3 +67,28 @@ def test_viscosity_vs_order_names_a_config_that_is_not_toml(tmp_path, capsys):
         vo.main([str(tmp_path)])
     assert stop.value.code == 2
     assert "is not valid TOML" in capsys.readouterr().err
+
+
+def _fake_point(path: Path, strain_target: float, n: int = 3000):
+    """A run directory with a thermo.csv whose η_r is 51 up to strain 25 and 11 after, to strain 30."""
+    from densesusp.config import RunConfig
+
+    path.mkdir(parents=True)
+    RunConfig().replace({"shear.rate": 1.0, "shear.strain": strain_target}).write(path / "config.toml")
+    strain = np.linspace(0.0, 30.0, n)
+    eta = np.where(strain < 25.0, 51.0, 11.0) + 0.01 * np.sin(np.arange(n))
+    rows = ["step,time,strain,eta_r,temperature,pressure"]
+    rows += [f"{10 * k},{s},{s},{e},1.0,30.0" for k, (s, e) in enumerate(zip(strain, eta))]
+    (path / "thermo.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_seven_rates_averages_the_steady_window_and_says_what_still_runs(tmp_path):
+    sr = load("seven_rates")
+    _fake_point(tmp_path / "done", 30.0)
+    _fake_point(tmp_path / "running", 60.0)
+    done, running = sr.point_row(tmp_path / "done"), sr.point_row(tmp_path / "running")
+    assert done["eta"] == pytest.approx(10.0, abs=0.01)  # the last 5 strain units only: η_r − 1 = 10
+    assert done["window"][0] == pytest.approx(25.0, abs=0.02) and done["window"][1] == pytest.approx(30.0)
+    assert done["done"] and not running["done"] and running["target"] == 60.0
+    assert done["peclet"] == pytest.approx(0.75 * np.pi)
+    assert np.isnan(done["ordered"])  # no trajectory: no frames to measure
