@@ -203,16 +203,16 @@ def test_a_foreign_file_of_two_types_of_one_diameter_is_refused(tmp_path):
 
 
 # ---------------------------------------------------------------- refusals
-def test_preparation_refuses_melt_and_quench_but_gives_the_random_start(tmp_path):
-    c = RunConfig().replace(BIDISPERSE)
-    with pytest.raises(ConfigError) as exc:
-        protocol.prepare(c, tmp_path / "p", log=lambda m: None, progress=False)
-    assert ("run.engine = 'native': spheres of several sizes are not yet supported by its force laws" in str(exc.value)
-            and "set prepare.melt_time = 0 and prepare.quench_time = 0" in str(exc.value))
-    assert not (tmp_path / "p").exists()  # refused before anything
-    st, report = protocol.prepare(c.replace(START_ONLY), tmp_path / "p", log=lambda m: None, progress=False)
-    assert report["amorphous"] and st.polydisperse
+def test_preparation_melts_and_quenches_a_bidisperse_state(tmp_path):
+    """The melt and quench run the native engine's unequal-sphere laws (velocity Verlet): the sizes are kept, the
+    result amorphous and written with its radii; the random start alone as before."""
+    c = RunConfig().replace({**BIDISPERSE, "system.n_particles": 150, "system.volume_fraction": 0.5,
+                             "prepare.melt_time": 0.02, "prepare.quench_time": 0.02})
+    st, report = protocol.prepare(c, tmp_path / "p", log=lambda m: None, progress=False)
+    assert report["amorphous"] and st.polydisperse and report["melted"] is not None
     assert np.array_equal(read_state(tmp_path / "p" / "prepared.gsd").radii, st.radii)
+    start, _ = protocol.prepare(c.replace(START_ONLY), tmp_path / "q", log=lambda m: None, progress=False)
+    assert np.array_equal(np.sort(start.radii), np.sort(st.radii))
 
 
 def _cli(*args):
@@ -220,13 +220,14 @@ def _cli(*args):
                           cwd=ROOT, timeout=120)
 
 
-def test_run_of_the_bidisperse_example_is_refused_in_one_line(tmp_path):
-    # it validates (config only), and its run stops before any step with one line naming the engine
+def test_run_of_the_bidisperse_example_with_the_implicit_step_is_refused_in_one_line(tmp_path):
+    # it validates (config only), and its run stops before any step with one line naming the integrator
     RunConfig.load(ROOT / "examples" / "bidisperse.toml")
-    out = _cli("run", "examples/bidisperse.toml", "--out", str(tmp_path / "r"))
+    out = _cli("run", "examples/bidisperse.toml", "--out", str(tmp_path / "r"), "--set", "run.integrator=implicit")
     assert out.returncode != 0
     lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and "run.engine = 'native'" in lines[0] and "not yet supported" in lines[0], out.stderr
+    assert (len(lines) == 1 and "run.integrator = 'implicit' of run.engine = 'native'" in lines[0]
+            and "does not yet step" in lines[0]), out.stderr
     assert not (tmp_path / "r" / "trajectory.gsd").exists()
 
 
@@ -235,9 +236,9 @@ def test_run_from_a_bidisperse_state_is_refused(tmp_path):
 
     st, _ = _bidisperse_state()
     c = RunConfig().replace({"system.n_particles": 400, "system.volume_fraction": 0.55, "run.steps": 10,
-                             "run.progress": False})
+                             "run.progress": False, "run.integrator": "implicit"})
     with pytest.raises(InputError, match=r"a state of spheres of 2 size\(s\) \(particles.diameter 1, 1.4; masses 1 "
-                                         r"to 2.744\) is not allowed with run.engine = 'native'"):
+                                         r"to 2.744\) is not allowed with run.integrator = 'implicit'"):
         simulation.run(c, tmp_path / "r", from_state=st, prepare_log=lambda m: None)
 
 
@@ -256,8 +257,9 @@ def test_an_engine_declaring_sizes_is_let_through(monkeypatch):
         sized.replace({"run.engine": "plain"}).check_runnable()
     monkeypatch.setitem(registry.ENGINES, "native", registry.Entry(
         "native", "densesusp.engines.native:NativeEngine", registry.EngineCapabilities(sizes=True)))
-    with pytest.raises(ConfigError, match="run.integrator = 'verlet' of run.engine = 'native': it does not yet step"):
-        RunConfig().replace(BIDISPERSE).check_runnable()
+    with pytest.raises(ConfigError, match="run.integrator = 'implicit' of run.engine = 'native': it does not yet "
+                                          "step"):
+        RunConfig().replace({**BIDISPERSE, "run.integrator": "implicit"}).check_runnable()
     # the LAMMPS engine declares sizes, but not with friction, Brownian forces or a size distribution
     assert registry.sizes_refusal("lammps", "verlet", "x") is None
     for ask in ("friction", "brownian", "distribution"):
@@ -267,9 +269,9 @@ def test_an_engine_declaring_sizes_is_let_through(monkeypatch):
 def test_a_sweep_of_sizes_is_refused_before_anything_is_written(tmp_path):
     from densesusp.sweep import run_sweep
 
-    c = RunConfig().replace({**BIDISPERSE, **START_ONLY, "sweep.rates": [10.0]})
+    c = RunConfig().replace({**BIDISPERSE, **START_ONLY, "sweep.rates": [10.0], "run.integrator": "implicit"})
     with pytest.raises(ConfigError, match="sweep point phi0.55_rate10_frictionless: system.radii = \\[0.5, 0.7\\] "
-                                          "is not allowed with run.engine = 'native'"):
+                                          "is not allowed with run.integrator = 'implicit'"):
         run_sweep(c, tmp_path / "s")
     assert not (tmp_path / "s").exists()
 

@@ -21,9 +21,10 @@ once, at the first look-up) from the environment variable ``DENSESUSP_PLUGINS`` 
 commas) and from the entry points of group ``densesusp.plugins`` (a module, or a callable called without
 arguments); importing the module registers what it defines. (A sweep's worker processes find plug-ins the same
 way: an engine registered only by a script's own call is not seen there.) Spheres of several sizes are run only
-by an engine (and integrator) declaring ``sizes`` (:func:`sizes_refusal`): the LAMMPS engine, through its polydisperse
-styles, for discrete sizes without friction or Brownian forces (``sizes_friction``, ``sizes_brownian``,
-``size_distribution``).
+by an engine (and integrator) declaring ``sizes`` (:func:`sizes_refusal`): the native engine with velocity Verlet
+(frictionless, Brownian or not, discrete sizes or a distribution; not the implicit step), and the LAMMPS engine,
+through its polydisperse styles, for discrete sizes without friction or Brownian forces (``sizes_friction``,
+``sizes_brownian``, ``size_distribution``).
 """
 
 from __future__ import annotations
@@ -65,7 +66,8 @@ class IntegratorCapabilities:
     options: str | None = None  # the table ``[run.<options>]`` of its own options (the implicit step: "implicit")
     adaptive: bool = False  # chooses its Δt when its options say ``adaptive = true``: a run of run.steps = 0 ends
     # at shear.strain, and a run of whole oscillation cycles (fixed Δt) is refused
-    sizes: bool = False  # steps spheres of several sizes (per-particle mass, inertia, drag): no native one yet
+    sizes: bool = False  # steps spheres of several sizes (per-particle mass, inertia, drag): velocity Verlet
+    # (the implicit step's kernels are those of equal spheres)
 
 
 @dataclass(frozen=True)
@@ -219,7 +221,7 @@ def sizes_refusal(engine: str, integrator: str, what: str, friction: bool = Fals
                 "not yet step spheres of several sizes")
     if friction and not caps.sizes_friction:
         return (f"{what} is not allowed with model.friction = true and run.engine = {engine!r}: its frictional "
-                "contacts are for spheres of one size (docs/lammps_engine.md, Sizes); run sizes without friction")
+                "contacts are for spheres of one size (docs/model.md, Sizes); run sizes without friction")
     if brownian and not caps.sizes_brownian:
         return (f"{what} is not allowed with model.brownian = true and run.engine = {engine!r}: its Brownian forces "
                 "for spheres of several sizes break fluctuation-dissipation (docs/lammps_engine.md, Sizes); set "
@@ -239,10 +241,12 @@ def _who_runs(capability: str, value) -> str:
 
 # ---------------------------------------------------------------------- the built-in plug-ins
 register_engine("native", "densesusp.engines.native:NativeEngine", EngineCapabilities(
-    shear_modes=("rate", "stress", "oscillatory"), friction=True, stoppable=True, threads=True, compiles=True))
+    shear_modes=("rate", "stress", "oscillatory"), friction=True, stoppable=True, threads=True, compiles=True,
+    sizes=True, sizes_friction=False))
 register_engine("lammps", "densesusp.engines.lammps:LammpsEngine", EngineCapabilities(
     integrators=("verlet",), shear_modes=("rate",), friction=True, ranks=True, sizes=True, sizes_friction=False,
     sizes_brownian=False, size_distribution=False))
-register_integrator("verlet", "densesusp.engines.native.integrators:VelocityVerlet", "native")
+register_integrator("verlet", "densesusp.engines.native.integrators:VelocityVerlet", "native",
+                    IntegratorCapabilities(sizes=True))
 register_integrator("implicit", "densesusp.engines.native.implicit:ImplicitPairDrag", "native",
                     IntegratorCapabilities(options="implicit", adaptive=True))

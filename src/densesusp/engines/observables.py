@@ -9,13 +9,17 @@ relative viscosity η/η0; NaN at rest), and per part (each force law of :data:`
 stress × volume tensors; the native engine computes the temperatures here, LAMMPS has its own.
 
 Per particle (frames): σ^i (stress × volume) = Σ_laws virial^i + S − m v'_i ⊗ v'_i.
+
+Spheres of several sizes or masses (the native engine's; ``state.uniform`` false): each sphere's mass m_i in the
+kinetic stress and T, its inertia I_i in T_rot, and its stresslet (a_i/a)³ S (the real volumes' 2.5 φ), so the
+per-particle stresses still sum to the total.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..model import FORCE_LAW_NAMES, INERTIA, MASS, stresslet
+from ..model import FORCE_LAW_NAMES, INERTIA, MASS, RADIUS, stresslet
 
 
 def peculiar_velocities(state, rate: float) -> np.ndarray:
@@ -28,6 +32,15 @@ def peculiar_velocities(state, rate: float) -> np.ndarray:
 def particle_kinetic(vprime: np.ndarray) -> np.ndarray:
     """−m v' ⊗ v' per particle, (N, 3, 3)."""
     return -MASS * vprime[:, :, None] * vprime[:, None, :]
+
+
+def _sized(state) -> bool:
+    return not state.uniform
+
+
+def _stresslet_weights(state) -> np.ndarray:
+    """Each sphere's stresslet relative to the model sphere's, (a_i/a)³."""
+    return (state.radii / RADIUS) ** 3
 
 
 def stress_row(state, total: np.ndarray, parts: dict, eta0: float, rate: float, temperature: float,
@@ -54,6 +67,11 @@ def shear_stress(state, pair_virial: np.ndarray, eta0: float, rate: float) -> fl
     """σ_xz alone, as :func:`measure` has it (pair virials, stresslet, kinetic part, over V): the stress
     controller's measurement (docs/rheometer.md), without building the whole row."""
     v = float(pair_virial[:, 0, 2].sum())
+    if _sized(state):
+        kinetic = -float((state.masses * (state.velocities[:, 0] - rate * state.positions[:, 2]))
+                         @ state.velocities[:, 2])
+        share = float(_stresslet_weights(state).sum())
+        return (v + kinetic + share * stresslet(eta0, rate)[0, 2]) / state.box.volume
     kinetic = -MASS * float((state.velocities[:, 0] - rate * state.positions[:, 2]) @ state.velocities[:, 2])
     return (v + kinetic + state.n * stresslet(eta0, rate)[0, 2]) / state.box.volume
 
@@ -63,14 +81,21 @@ def measure(state, pair_virial: np.ndarray, eta0: float, rate: float) -> dict:
     volume = state.box.volume
     n = state.n
     vprime = peculiar_velocities(state, rate)
-    kinetic = -MASS * (vprime.T @ vprime)
     wprime = state.omegas.copy()
     wprime[:, 1] -= 0.5 * rate
     parts = {name: pair_virial[k] for k, name in enumerate(FORCE_LAW_NAMES)}
+    dof = max(3 * n - 3, 1)
+    if _sized(state):
+        m = state.masses
+        parts["stresslet"] = float(_stresslet_weights(state).sum()) * stresslet(eta0, rate)
+        parts["kinetic"] = -((m[:, None] * vprime).T @ vprime)
+        total = sum(parts.values()) / volume
+        return stress_row(state, total, parts, eta0, rate, float((m * (vprime**2).sum(axis=1)).sum() / dof),
+                          float((state.inertia * (wprime**2).sum(axis=1)).sum() / (3 * n)))
+    kinetic = -MASS * (vprime.T @ vprime)
     parts["stresslet"] = n * stresslet(eta0, rate)
     parts["kinetic"] = kinetic
     total = sum(parts.values()) / volume
-    dof = max(3 * n - 3, 1)
     return stress_row(state, total, parts, eta0, rate, float((vprime**2).sum() * MASS / dof),
                       float((wprime**2).sum() * INERTIA / (3 * n)))
 
@@ -79,10 +104,16 @@ def particle_stress(state, particle_virial: np.ndarray, eta0: float, rate: float
     """Per-particle stress σ^i (stress × volume), total (N, 3, 3) and the xz part of every law (shared/MODEL.md)."""
     kinetic = particle_kinetic(peculiar_velocities(state, rate))
     s = stresslet(eta0, rate)
-    total = particle_virial.sum(axis=1) + kinetic + s[None]
+    if _sized(state):
+        kinetic = kinetic * (state.masses / MASS)[:, None, None]
+        w = _stresslet_weights(state)
+        total = particle_virial.sum(axis=1) + kinetic + w[:, None, None] * s[None]
+    else:
+        w = 1.0
+        total = particle_virial.sum(axis=1) + kinetic + s[None]
     out = {"stress": total}
     for k, name in enumerate(FORCE_LAW_NAMES):
         out[f"stress_xz_{name}"] = particle_virial[:, k, 0, 2]
-    out["stress_xz_stresslet"] = np.full(state.n, s[0, 2])
+    out["stress_xz_stresslet"] = w * np.full(state.n, s[0, 2])
     out["stress_xz_kinetic"] = kinetic[:, 0, 2]
     return out

@@ -8,6 +8,9 @@
 The drift kernel also accumulates each particle's displacement since the last neighbour-list build and returns
 the largest displacement of this step (blow-up check) and the largest *peculiar* displacement (relative to the
 affine flow, r − ∫γ̇ z dt x̂; continuous across the Lees–Edwards faces) since the build (list criterion).
+
+Spheres of several sizes: ``inv_masses``/``inv_inertias`` (N,) per particle (None: the scalar ``inv_mass`` and
+``inv_inertia`` of one size, a numba specialisation of its own).
 """
 
 import math
@@ -16,16 +19,22 @@ from numba import njit, prange
 
 
 @njit(parallel=True, cache=True)
-def kick_drift(pos, vel, omg, force, torque, disp, dt, inv_mass, inv_inertia, lx, ly, lz, shift, rate):
+def kick_drift(pos, vel, omg, force, torque, disp, dt, inv_mass, inv_inertia, lx, ly, lz, shift, rate,
+               inv_masses=None, inv_inertias=None):
     n = pos.shape[0]
     half = 0.5 * dt
     vjump = rate * lz
     worst = 0.0
     worst_total = 0.0
     for i in prange(n):
-        for d in range(3):
-            vel[i, d] += half * inv_mass * force[i, d]
-            omg[i, d] += half * inv_inertia * torque[i, d]
+        if inv_masses is None:
+            for d in range(3):
+                vel[i, d] += half * inv_mass * force[i, d]
+                omg[i, d] += half * inv_inertia * torque[i, d]
+        else:
+            for d in range(3):
+                vel[i, d] += half * inv_masses[i] * force[i, d]
+                omg[i, d] += half * inv_inertias[i] * torque[i, d]
         dx = dt * vel[i, 0]
         dy = dt * vel[i, 1]
         dz = dt * vel[i, 2]
@@ -61,12 +70,17 @@ def kick_drift(pos, vel, omg, force, torque, disp, dt, inv_mass, inv_inertia, lx
 
 
 @njit(parallel=True, cache=True)
-def kick(vel, omg, force, torque, dt, inv_mass, inv_inertia):
+def kick(vel, omg, force, torque, dt, inv_mass, inv_inertia, inv_masses=None, inv_inertias=None):
     half = 0.5 * dt
     for i in prange(vel.shape[0]):
-        for d in range(3):
-            vel[i, d] += half * inv_mass * force[i, d]
-            omg[i, d] += half * inv_inertia * torque[i, d]
+        if inv_masses is None:
+            for d in range(3):
+                vel[i, d] += half * inv_mass * force[i, d]
+                omg[i, d] += half * inv_inertia * torque[i, d]
+        else:
+            for d in range(3):
+                vel[i, d] += half * inv_masses[i] * force[i, d]
+                omg[i, d] += half * inv_inertias[i] * torque[i, d]
 
 
 @njit(parallel=True, cache=True)

@@ -39,14 +39,22 @@ def advance_flow(state, shear, dt: float) -> float:
     return state.shear_rate
 
 
-def drift(state, forces, shear, force, torque, dt: float, advice) -> float:
+def inverse_masses(state):
+    """(1/m_i, 1/I_i) per particle for spheres of several sizes or masses, (None, None) for the model's one."""
+    if state.uniform:
+        return None, None
+    return 1.0 / state.masses, 1.0 / state.inertia
+
+
+def drift(state, forces, shear, force, torque, dt: float, advice, inverse=(None, None)) -> float:
     """The common start of a step (module docstring); ``force``/``torque`` give the half kick (zeros: none);
-    ``advice()`` is the integrator's remedy, quoted if the step blows up. Returns the step's rate γ̇."""
+    ``advice()`` is the integrator's remedy, quoted if the step blows up; ``inverse``: per-particle (1/m, 1/I) of
+    :func:`inverse_masses`. Returns the step's rate γ̇."""
     box = state.box
     lz = box.lz
     rate = advance_flow(state, shear, dt)
     step_disp, total_disp = kick_drift(state.positions, state.velocities, state.omegas, force, torque, forces.disp,
-                                       dt, 1.0 / MASS, 1.0 / INERTIA, box.lx, box.ly, lz, box.shift, rate)
+                                       dt, 1.0 / MASS, 1.0 / INERTIA, box.lx, box.ly, lz, box.shift, rate, *inverse)
     state.step += 1
     state.time += dt
     if not step_disp < step_limit(rate, lz, dt):
@@ -82,16 +90,18 @@ class VelocityVerlet:
         self.dt = self.timestep = dt
         self.timestep_key = timestep_key  # the key that set dt, named in the blow-up advice
         self.last = None  # F^n: the forces of the previous evaluation
+        self.inverse = (None, None)  # per-particle (1/m, 1/I) with sizes (inverse_masses), set by start
 
     def start(self, state, saved: dict | None, forces: ForceResult) -> None:
         self.last = forces
+        self.inverse = inverse_masses(state)  # per-particle 1/m, 1/I with sizes (the state's rows)
 
     def step(self, state, want_virial: bool = False, want_particle: bool = False) -> ForceResult:
         """One velocity-Verlet step from the forces of the previous evaluation."""
         f, dt = self.forces, self.dt
-        rate = drift(state, f, self.shear, self.last.force, self.last.torque, dt, self.unstable_advice)
+        rate = drift(state, f, self.shear, self.last.force, self.last.torque, dt, self.unstable_advice, self.inverse)
         self.last = out = f.compute(state, state.step, rate=rate, dt=dt, virial=want_virial, particle=want_particle)
-        kick(state.velocities, state.omegas, out.force, out.torque, dt, 1.0 / MASS, 1.0 / INERTIA)
+        kick(state.velocities, state.omegas, out.force, out.torque, dt, 1.0 / MASS, 1.0 / INERTIA, *self.inverse)
         return out
 
     def next_timestep(self) -> float:

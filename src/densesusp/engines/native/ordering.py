@@ -106,13 +106,14 @@ class Reordering:
         return out
 
     def working_copy(self, state):
-        """The state with its rows in slot order, sharing its box; contact pairs mapped to slots."""
+        """The state with its rows in slot order, sharing its box; contact pairs mapped to slots; radii and masses
+        in slot order too."""
         from ...state import State
 
         pairs, springs = contacts_to_slots(state.contact_pairs, self.slot_of, state.contact_springs)
         t = self.tags
         return State(state.positions[t], state.velocities[t], state.omegas[t], state.box, state.step, state.time,
-                     state.seed, pairs, springs, state.shear_rate)
+                     state.seed, pairs, springs, state.shear_rate, state.radii[t], state.masses[t])
 
     def publish(self, work, state) -> None:
         """Write the working copy back into ``state`` (in place, rows in ID order)."""

@@ -7,6 +7,11 @@ acts as +f on i and −f on j with torque a n × f on both; a pump number t as +
 zero-mean uniform (as LAMMPS), from the counter-based generator in ``rng``, keyed by particle ID: a pair's numbers
 belong to its two IDs, lower first, with n pointing from the lower ID to the higher (:func:`brownian_pair_ids`), so
 they do not depend on where the particles sit in memory (``ordering``).
+
+Unequal spheres (:func:`brownian_pair_ids_sized`): the same numbers with the unequal pair's resistances
+(:func:`.lubrication.resistances_sized`), a squeeze or shear number's torque a_i n × f on i and a_j n × f on j
+(the lever arms of the dissipative law, so the noise is the dual of its relative surface velocity), and the
+one-body numbers of variance 2 kT (6π η0 a_i)/Δt and 2 kT (8π η0 a_i³)/Δt.
 """
 
 import math
@@ -76,3 +81,31 @@ def brownian_pair_ids(ti, tj, n_particles, seed, step, nx, ny, nz, a, amp_sq, am
     hi = max(ti, tj)
     sign = 1.0 if ti < tj else -1.0
     return brownian_pair(lo * n_particles + hi, sign, seed, step, nx, ny, nz, a, amp_sq, amp_sh, amp_pu)
+
+
+@njit(inline="always", cache=True)
+def brownian_pair_ids_sized(ti, tj, n_particles, seed, step, nx, ny, nz, ai, aj, amp_sq, amp_sh, amp_pu):
+    """:func:`brownian_pair_ids` of unequal spheres: the same numbers, the squeeze/shear torque a_i n × f on row i
+    and a_j n × f on row j (row i's radius ``ai``; the exchange argument of :func:`brownian_pair_ids` holds for each
+    lever arm alone)."""
+    lo = min(ti, tj)
+    hi = max(ti, tj)
+    sign = 1.0 if ti < tj else -1.0
+    key = counter_key(seed, step, STREAM_PAIR, lo * n_particles + hi)
+    u_sq = amp_sq * unit_uniform(key, 0)
+    u_s1 = amp_sh * unit_uniform(key, 1)
+    u_s2 = sign * (amp_sh * unit_uniform(key, 2))
+    u_p1 = amp_pu * unit_uniform(key, 3)
+    u_p2 = sign * (amp_pu * unit_uniform(key, 4))
+    e1x, e1y, e1z, e2x, e2y, e2z = perpendicular_basis(nx, ny, nz)
+    shx = u_s1 * e1x + u_s2 * e2x
+    shy = u_s1 * e1y + u_s2 * e2y
+    shz = u_s1 * e1z + u_s2 * e2z
+    cx = ny * shz - nz * shy
+    cy = nz * shx - nx * shz
+    cz = nx * shy - ny * shx
+    tpx = u_p1 * e1x + u_p2 * e2x
+    tpy = u_p1 * e1y + u_p2 * e2y
+    tpz = u_p1 * e1z + u_p2 * e2z
+    return (u_sq * nx + shx, u_sq * ny + shy, u_sq * nz + shz, ai * cx + tpx, ai * cy + tpy, ai * cz + tpz,
+            aj * cx - tpx, aj * cy - tpy, aj * cz - tpz)

@@ -13,6 +13,11 @@ and from the model's law parameters, :func:`.pair.pack_parameters`); nothing out
 object's fields. What the integrators may read: the Verlet list with its rebuild criterion
 (:meth:`rebuild_if_needed`), the displacement buffer ``disp`` the drift kernel accumulates into since the last
 build, the contact history, ``kT``, ``settings`` and the laws switched on (``laws``).
+
+Spheres of several sizes (``state.radii`` not all the model's a; docs/model.md, Sizes): the radii reach the pair
+and one-body kernels (their unequal-sphere laws), and the neighbour list's cut-off is the largest pair's range,
+(r_lub − 2a) a_max/a + 2 a_max or r_yukawa − 2a + 2 a_max (:meth:`ForceComputation.radii_of`). A state of one
+size passes no radii: the kernels' equal-sphere specialisation, bit for bit as before.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ....errors import ConfigError
 from ....model import N_FORCE_LAWS, RADIUS, ForceSettings, active_laws, law_parameters
 from ..neighbors import VerletList
 from . import pair as pairmod
@@ -50,6 +56,7 @@ class ForceComputation:
         self.friction = bool(config.model.friction)
         self.eta0 = config.model.solvent_viscosity
         self.pair_noise = True  # the pair Brownian forces with the Brownian law (a test switches them off alone)
+        self.sized_kernels = False  # pass the radii even for one size (a test compares the kernels at β = 1)
         values = law_parameters(config)
         self.cutoff = max(values["r_lub"] if settings.lubrication else 0.0, values["r_yukawa"])
         self.verlet = VerletList(self.cutoff, config.run.skin)
@@ -57,6 +64,7 @@ class ForceComputation:
         self._params = pairmod.pack_parameters(values, settings, self.friction)
         self.force_time = 0.0
         self._n = -1
+        self._radii_of = (None, None)  # (the state's radii array, what radii_of made of it)
 
     @property
     def laws(self) -> dict[str, bool]:
@@ -84,6 +92,28 @@ class ForceComputation:
     def tags(self) -> np.ndarray:
         """The particle ID of each row (ordering.py): it keys the Brownian numbers."""
         return self._tags
+
+    def radii_of(self, state) -> np.ndarray | None:
+        """The radii the kernels take for ``state``: None for spheres of the model's one size, else ``state.radii``
+        (the neighbour list's cut-off widened to the largest pair's range the first time)."""
+        radii = state.radii
+        if self._radii_of[0] is radii:
+            return self._radii_of[1]
+        one = np.all(radii == RADIUS) and not self.sized_kernels
+        out = None if one else np.ascontiguousarray(radii, dtype=np.float64)
+        if out is not None and self.friction:
+            raise ConfigError("model.friction = true is not allowed with spheres of several sizes in the native "
+                              "engine: its frictional contacts are for spheres of one size (docs/model.md, Sizes)")
+        if out is not None:
+            amax = float(out.max())
+            values = law_parameters(self.config)
+            reach = max(((values["r_lub"] - 2 * RADIUS) / RADIUS * amax + 2 * amax) if self.settings.lubrication
+                        else 0.0, values["r_yukawa"] - 2 * RADIUS + 2 * amax)
+            if reach > self.verlet.cutoff:
+                self.verlet.cutoff = reach
+                self.verlet.invalidate()
+        self._radii_of = (radii, out)
+        return out
 
     # ------------------------------------------------------------------ buffers
     def allocate(self, n: int, tags: np.ndarray | None = None) -> None:
@@ -124,6 +154,7 @@ class ForceComputation:
         vel = state.velocities if velocities is None else velocities
         omg = state.omegas if omegas is None else omegas
         box = state.box
+        radii = self.radii_of(state)
         if self.verlet.row_start is None:
             self.rebuild(state)
         if particle:
@@ -134,14 +165,14 @@ class ForceComputation:
             pbuf = self.particle_buf_empty
         t0 = _time.perf_counter()
         pairmod.pair_forces(
-            pairmod.Particles(state.positions, vel, omg, self._tags),
+            pairmod.Particles(state.positions, vel, omg, self._tags, radii),
             pairmod.PairList(self.verlet.row_start, self.verlet.neighbors, box.lx, box.ly, box.lz, box.shift),
             p, state.seed, step,
             pairmod.PairOutput(self.force_buf, self.torque_buf, virial, self.virial_buf, particle, pbuf),
             self.history.slot_arrays(), update_history, table)
         one_body_and_reduce(state.positions, vel, omg, self.force_buf, self.torque_buf, self.force, self.torque,
                             self.eta0, RADIUS, rate, self.kT, dt, state.seed, step, self._tags, self.settings.drag,
-                            self.brownian_on)
+                            self.brownian_on, radii)
         self.force_time += _time.perf_counter() - t0
         return ForceResult(
             self.force, self.torque,
@@ -165,6 +196,7 @@ class ForceComputation:
 
     def start(self, state) -> None:
         """Forget the list and take the contact history from ``state``."""
+        self.radii_of(state)
         self.allocate(state.n)
         self.verlet.invalidate()
         self.disp[:] = 0.0

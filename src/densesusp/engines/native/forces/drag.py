@@ -5,6 +5,9 @@
 
 plus three force and three torque numbers of variance 2 kT (6π η0 a)/Δt and 2 kT (8π η0 a³)/Δt. One-body
 forces add no virial. The kernel also sums the chunk buffers of the pair pass, completing the forces.
+
+Spheres of several sizes (``radii``, None for one size: its own numba specialisation): each sphere's a_i in the
+drag 6π η0 a_i, the torque drag 8π η0 a_i³, their noise and the stresslet (:func:`stresslet_weights`: (a_i/a)³).
 """
 
 import math
@@ -17,7 +20,7 @@ from ..rng import STREAM_PARTICLE, counter_key, unit_uniform
 
 @njit(parallel=True, cache=True)
 def one_body_and_reduce(pos, vel, omg, force_buf, torque_buf, force, torque, eta0, a, rate, kT, dt, seed, step,
-                        tags, drag_on, brownian_on):
+                        tags, drag_on, brownian_on, radii=None):
     n = pos.shape[0]
     nchunk = force_buf.shape[0]
     zeta_t = 6.0 * math.pi * eta0 * a
@@ -40,14 +43,35 @@ def one_body_and_reduce(pos, vel, omg, force_buf, torque_buf, force, torque, eta
             tx += torque_buf[c, i, 0]
             ty += torque_buf[c, i, 1]
             tz += torque_buf[c, i, 2]
-        if drag_on:
+        if radii is not None:  # unequal spheres: each one's drag and noise
+            ai = radii[i]
+            zt = 6.0 * math.pi * eta0 * ai
+            zr = 8.0 * math.pi * eta0 * ai * ai * ai
+            if drag_on:
+                fx -= zt * (vel[i, 0] - rate * pos[i, 2])
+                fy -= zt * vel[i, 1]
+                fz -= zt * vel[i, 2]
+                tx -= zr * omg[i, 0]
+                ty -= zr * (omg[i, 1] - half_rate)
+                tz -= zr * omg[i, 2]
+            if use_noise:
+                key = counter_key(seed, step, STREAM_PARTICLE, tags[i])
+                at = math.sqrt(2.0 * kT * zt / dt)
+                ar = math.sqrt(2.0 * kT * zr / dt)
+                fx += at * unit_uniform(key, 0)
+                fy += at * unit_uniform(key, 1)
+                fz += at * unit_uniform(key, 2)
+                tx += ar * unit_uniform(key, 3)
+                ty += ar * unit_uniform(key, 4)
+                tz += ar * unit_uniform(key, 5)
+        elif drag_on:
             fx -= zeta_t * (vel[i, 0] - rate * pos[i, 2])
             fy -= zeta_t * vel[i, 1]
             fz -= zeta_t * vel[i, 2]
             tx -= zeta_r * omg[i, 0]
             ty -= zeta_r * (omg[i, 1] - half_rate)
             tz -= zeta_r * omg[i, 2]
-        if use_noise:
+        if use_noise and radii is None:
             key = counter_key(seed, step, STREAM_PARTICLE, tags[i])  # by particle ID
             fx += amp_t * unit_uniform(key, 0)
             fy += amp_t * unit_uniform(key, 1)
@@ -68,3 +92,8 @@ def stresslet(eta0: float, a: float, rate: float) -> np.ndarray:
     s = np.zeros((3, 3))
     s[0, 2] = s[2, 0] = (20.0 / 3.0) * math.pi * eta0 * a**3 * 0.5 * rate
     return s
+
+
+def stresslet_weights(radii, a: float) -> np.ndarray:
+    """Each sphere's stresslet relative to the model sphere's, (a_i/a)³."""
+    return (np.asarray(radii, dtype=np.float64) / a) ** 3

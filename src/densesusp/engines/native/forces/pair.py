@@ -6,6 +6,11 @@ contiguous row blocks ("chunks"); each chunk accumulates into its own force buff
 applied without atomics and the result does not depend on thread scheduling. The chunk count is fixed
 (``N_CHUNKS``), so results are also independent of the thread count.
 
+Spheres of several sizes (``Particles.radii``; docs/model.md, Sizes): the gap h = r − a_i − a_j, the unequal-sphere
+lubrication and its pair noise (:func:`.lubrication.resistances_sized`), cut at the gap h_out min(a_i, a_j)/a, and
+the repulsion on that gap, cut at the equal spheres' gap r_yukawa − 2a. Without radii (None) the kernel is a numba
+specialisation with the equal-sphere arithmetic alone. Frictional contacts of unequal spheres are refused.
+
 Pair virial (shared/MODEL.md, Observables): with d = r_j − r_i and F the force on i from j, each of i and j gets
 ``½ d_α F_β`` (= −½ r^ij_α F^ij_β, LAMMPS's order), accumulated per force law.
 """
@@ -17,9 +22,9 @@ import numpy as np
 from numba import njit, prange
 
 from ..neighbors import minimum_image
-from .brownian import brownian_pair_ids
+from .brownian import brownian_pair_ids, brownian_pair_ids_sized
 from .contact import contact_pair
-from .lubrication import lubrication_pair, resistances
+from .lubrication import lubrication_pair, lubrication_pair_sized, resistances, resistances_sized
 from .yukawa import yukawa_magnitude
 from ....model import (F_BROWN, F_CONTACT, F_FRICTION, F_LUB, F_REP, FORCE_LAW_NAMES, FORCE_LAWS,  # noqa: F401
                         N_FORCE_LAWS, RADIUS)
@@ -54,12 +59,14 @@ def pack_parameters(values: dict, settings, friction: bool) -> np.ndarray:
 
 
 class Particles(NamedTuple):
-    """The rows the pair pass reads: positions, velocities, angular velocities (N, 3), particle IDs (N,)."""
+    """The rows the pair pass reads: positions, velocities, angular velocities (N, 3), particle IDs (N,) and radii
+    (N,), or None for spheres of one size (its own numba specialisation: the equal-sphere arithmetic)."""
 
     pos: np.ndarray
     vel: np.ndarray
     omg: np.ndarray
     tags: np.ndarray
+    radii: np.ndarray | None = None
 
 
 class PairList(NamedTuple):
@@ -158,7 +165,7 @@ FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
+def _pair_kernel(pos, vel, omg, tags, radii, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
                  force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
                  springs, flags, overlaps, update_history, pn, ph, pk, pres):
     n = pos.shape[0]
@@ -188,6 +195,15 @@ def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, p
         rmax = r_yuk
     if use_fric and r_c > rmax:
         rmax = r_c
+    h_lub = (r_lub - 2.0 * a) / a  # unequal spheres: the outer gap per unit of the smaller radius
+    h_yuk = r_yuk - 2.0 * a  # and the repulsion's gap
+    if radii is not None:
+        amax = radii.max()
+        rmax = 0.0
+        if use_lub:
+            rmax = 2.0 * amax + h_lub * amax
+        if use_rep and 2.0 * amax + h_yuk > rmax:
+            rmax = 2.0 * amax + h_yuk
     rmax2 = rmax * rmax
     noise = 2.0 * kT / dt
     vrate = rate * lz
@@ -228,33 +244,67 @@ def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, p
                 nz = dz * inv_r
                 h = r - 2.0 * a
                 acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # F on i, τ on i, τ on j
-                if use_lub and r < r_lub:
-                    xi_eff = max(h / a, xi_in)
-                    a_sq, a_sh, a_pu = resistances(xi_eff, eta0, a)
-                    if pres is not None:
-                        pn[q, 0] = nx
-                        pn[q, 1] = ny
-                        pn[q, 2] = nz
-                        ph[q] = h
-                        pk[q] = k
-                        pres[q, 0] = a_sq
-                        pres[q, 1] = a_sh
-                        pres[q, 2] = a_pu
-                    dvx = vel[j, 0] - vel[i, 0] - k * vrate
-                    dvy = vel[j, 1] - vel[i, 1]
-                    dvz = vel[j, 2] - vel[i, 2]
-                    lub = lubrication_pair(nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
-                                           omg[j, 0], omg[j, 1], omg[j, 2], a, rate, a_sq, a_sh, a_pu)
-                    acc = _add9(acc, lub)
-                    _book(vb, pb, want_virial, want_particle, F_LUB, i, j, dx, dy, dz, lub[0], lub[1], lub[2])
-                    if use_brown:
-                        bro = brownian_pair_ids(tags[i], tags[j], n, seed, step, nx, ny, nz, a,
-                                                math.sqrt(noise * a_sq), math.sqrt(noise * a_sh),
-                                                math.sqrt(noise * a_pu))
-                        acc = _add9(acc, bro)
-                        _book(vb, pb, want_virial, want_particle, F_BROWN, i, j, dx, dy, dz, bro[0], bro[1], bro[2])
+                rep_on = use_rep and r < r_yuk
+                if radii is None:  # spheres of one size (a numba specialisation of its own)
+                    if use_lub and r < r_lub:
+                        xi_eff = max(h / a, xi_in)
+                        a_sq, a_sh, a_pu = resistances(xi_eff, eta0, a)
+                        if pres is not None:
+                            pn[q, 0] = nx
+                            pn[q, 1] = ny
+                            pn[q, 2] = nz
+                            ph[q] = h
+                            pk[q] = k
+                            pres[q, 0] = a_sq
+                            pres[q, 1] = a_sh
+                            pres[q, 2] = a_pu
+                        dvx = vel[j, 0] - vel[i, 0] - k * vrate
+                        dvy = vel[j, 1] - vel[i, 1]
+                        dvz = vel[j, 2] - vel[i, 2]
+                        lub = lubrication_pair(nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
+                                               omg[j, 0], omg[j, 1], omg[j, 2], a, rate, a_sq, a_sh, a_pu)
+                        acc = _add9(acc, lub)
+                        _book(vb, pb, want_virial, want_particle, F_LUB, i, j, dx, dy, dz, lub[0], lub[1], lub[2])
+                        if use_brown:
+                            bro = brownian_pair_ids(tags[i], tags[j], n, seed, step, nx, ny, nz, a,
+                                                    math.sqrt(noise * a_sq), math.sqrt(noise * a_sh),
+                                                    math.sqrt(noise * a_pu))
+                            acc = _add9(acc, bro)
+                            _book(vb, pb, want_virial, want_particle, F_BROWN, i, j, dx, dy, dz, bro[0], bro[1],
+                                  bro[2])
+                else:  # unequal spheres (lubrication.py): h = r − a_i − a_j, ξ = h/ā, cut at h_out min(a_i, a_j)/a
+                    ai = radii[i]
+                    aj = radii[j]
+                    h = r - ai - aj
+                    if use_lub and h < h_lub * min(ai, aj):
+                        xi_eff = max(h / (0.5 * (ai + aj)), xi_in)
+                        a_sq, a_sh, a_pu = resistances_sized(xi_eff, eta0, ai, aj)
+                        if pres is not None:
+                            pn[q, 0] = nx
+                            pn[q, 1] = ny
+                            pn[q, 2] = nz
+                            ph[q] = h
+                            pk[q] = k
+                            pres[q, 0] = a_sq
+                            pres[q, 1] = a_sh
+                            pres[q, 2] = a_pu
+                        dvx = vel[j, 0] - vel[i, 0] - k * vrate
+                        dvy = vel[j, 1] - vel[i, 1]
+                        dvz = vel[j, 2] - vel[i, 2]
+                        lub = lubrication_pair_sized(nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
+                                                     omg[j, 0], omg[j, 1], omg[j, 2], ai, aj, rate, a_sq, a_sh, a_pu)
+                        acc = _add9(acc, lub)
+                        _book(vb, pb, want_virial, want_particle, F_LUB, i, j, dx, dy, dz, lub[0], lub[1], lub[2])
+                        if use_brown:
+                            bro = brownian_pair_ids_sized(tags[i], tags[j], n, seed, step, nx, ny, nz, ai, aj,
+                                                          math.sqrt(noise * a_sq), math.sqrt(noise * a_sh),
+                                                          math.sqrt(noise * a_pu))
+                            acc = _add9(acc, bro)
+                            _book(vb, pb, want_virial, want_particle, F_BROWN, i, j, dx, dy, dz, bro[0], bro[1],
+                                  bro[2])
+                    rep_on = use_rep and h < h_yuk
                 fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz = acc
-                if use_rep and r < r_yuk:
+                if rep_on:
                     f = -yukawa_magnitude(h, yuk_a, yuk_kappa)
                     rfx = f * nx
                     rfy = f * ny
