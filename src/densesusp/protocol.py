@@ -19,10 +19,10 @@
    dense liquid has ≈ 20 % of its particles above it, without any crystal.)
 
 Spheres of several sizes (config_sizes.py): the random start is overlap-free by the real radii (a_i + a_j), the
-particles carry their radii and masses. The melt and the quench run the native engine, which does not yet have
-the force laws of unequal spheres, so :func:`prepare` refuses them up front (one line naming the engine); with
-``prepare.melt_time = 0`` and ``prepare.quench_time = 0`` the preparation is the random start alone, with its
-amorphous check (which ignores the sizes: its neighbour ranges are in d). The fcc start is for one size
+particles carry their radii and masses. The melt and the quench run the native engine's unequal-sphere laws
+(velocity Verlet); were its ``verlet`` not to declare ``sizes``, :func:`prepare` would refuse them up front (one
+line naming the engine); with ``prepare.melt_time = 0`` and ``prepare.quench_time = 0`` the preparation is the
+random start alone, with its amorphous check (which ignores the sizes: its neighbour ranges are in d). The fcc start is for one size
 (config_rules.py refuses it with sizes).
 """
 
