@@ -341,3 +341,61 @@ def test_per_particle_stresses_of_a_bidisperse_run_sum_to_the_thermo_totals():
         for law in ("stresslet", "repulsion", "kinetic"):
             assert frame[f"stress_xz_{law}"].sum() / volume == pytest.approx(row[f"sigma_xz_{law}"], rel=1e-12)
     assert obs.rows[0]["sigma_xz_stresslet"] == pytest.approx(2.5 * 0.45, rel=1e-12)
+
+
+# ------------------------------------------------------------------------------- native against LAMMPS, with sizes
+def native_pair(a1, a2, h, n, v1=(0, 0, 0), w1=(0, 0, 0)):
+    """The native engine's forces and torques on the state :func:`pair` gives LAMMPS."""
+    from densesusp.engines.native import NativeEngine
+
+    n = np.asarray(n, float) / np.linalg.norm(n)
+    centre = np.full(3, 6.0)
+    r = a1 + a2 + h
+    zero = np.zeros(3)
+    st = State(np.array([centre - 0.5 * r * n, centre + 0.5 * r * n]), np.array([v1, zero], float),
+               np.array([w1, zero], float), LeesEdwardsBox(12.0, 12.0, 12.0, 0.0), radii=[a1, a2])
+    eng = NativeEngine(RunConfig(), threads=1, settings=LUB, kT=0.0, rate=0.0)
+    eng.start(st)
+    return eng.force.copy(), eng.torque.copy()
+
+
+@pytest.mark.parametrize("h", GAPS)
+def test_native_and_lammps_lubrication_of_unequal_spheres_differ_by_the_lammps_departures(h):
+    """The same two spheres (β = 1.4) in both engines: the native squeeze and shear forces are Jeffrey–Onishi's
+    singular terms (ξ = 2h/(a1 + a2)), LAMMPS's its poly form; their difference on each sphere is exactly that of
+    the two laws (the departures of docs/lammps_engine.md, Sizes, and the ξ ln ξ terms LAMMPS keeps), to 1e-10 of
+    the force; the native forces are equal and opposite, LAMMPS's are not."""
+    xi = jo.mean_gap(h, A1, A2)
+    d = np.array([1.0, 0.3, -0.2])
+    f_l, _, n = pair(A1, A2, h, n=d, v1=d / np.linalg.norm(d))
+    f_n, _ = native_pair(A1, A2, h, d, v1=d / np.linalg.norm(d))
+    sq = SIX_PI * A1 * jo.xa11(xi, BETA, singular=True)
+    for k, (ai, aj) in enumerate(((A1, A2), (A2, A1))):
+        diff = (f_n[k] - f_l[k]) @ n * (-1 if k == 0 else 1)
+        assert diff == pytest.approx(sq - lammps_squeeze(h, ai, aj), rel=1e-9, abs=1e-10 * sq)
+    assert np.abs(f_n.sum(axis=0)).max() < 1e-12 * sq < np.abs(f_l.sum(axis=0)).max()
+    f_l, t_l, n = pair(A1, A2, h, v1=(0.0, 0.0, 1.0))
+    f_n, t_n = native_pair(A1, A2, h, n, v1=(0.0, 0.0, 1.0))
+    sh = SIX_PI * A1 * jo.ya11(xi, BETA, singular=True)
+    assert -f_n[0, 2] - (-f_l[0, 2]) == pytest.approx(sh - lammps_shear(h, A1, A2), rel=1e-9, abs=1e-10 * sh)
+    assert f_n[1, 2] - f_l[1, 2] == pytest.approx(sh - lammps_shear(h, A2, A1), rel=1e-9, abs=1e-10 * sh)
+    for k, a in enumerate((A1, A2)):  # both: the shear force's torque a_i n × F on each sphere (n from 1 to 2)
+        np.testing.assert_allclose(t_n[k], a * np.cross(n if k == 0 else -n, f_n[k]), rtol=1e-12, atol=1e-12)
+
+
+def test_native_and_lammps_repulsion_of_a_bidisperse_box_agree():
+    """A bidisperse random start (N = 120, φ = 0.5), repulsion alone: yukawa/colloid on h = r − a_i − a_j and the
+    native law on the same gap give the same forces to round-off."""
+    from densesusp.engines.native import NativeEngine
+    from densesusp.protocol import start_state
+
+    c = RunConfig().replace({"system.radii": [A1, A2], "system.n_particles": 120, "system.volume_fraction": 0.5,
+                             "prepare.start": "random", "model.brownian": False})
+    st = start_state(c)
+    rep = ForceSettings(lubrication=False, brownian=False, repulsion=True, drag=False)
+    f_l = LammpsEngine(c, settings=rep, kT=0.0, rate=0.0).evaluate(st)["force"]
+    eng = NativeEngine(c, threads=1, settings=rep, kT=0.0, rate=0.0)
+    eng.start(st)
+    scale = np.abs(f_l).max()
+    assert scale > 0
+    np.testing.assert_allclose(eng.force, f_l, rtol=1e-9, atol=1e-10 * scale)

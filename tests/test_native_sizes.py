@@ -236,6 +236,29 @@ def test_species_temperatures_at_rest_dense_long():
     np.testing.assert_allclose(t, 1.0, rtol=0.05)
 
 
+def test_sorted_bidisperse_run_agrees_with_the_unsorted_one(tmp_path):
+    """The working copy in Morton order carries each particle's radius and mass (ordering.py): a bidisperse
+    Brownian run sorted and unsorted (N = 128, 60 steps, re-sorted at each checkpoint) agree to round-off."""
+    from densesusp import simulation
+    from densesusp.io.thermo import read_thermo
+
+    _, start = bidisperse_state(n=128, phi=0.45)
+    out = []
+    for sort in (False, True):
+        cfg = base_config(system__n_particles=128, system__volume_fraction=0.45, system__radii=[A1, A2],
+                          run__steps=60, run__spatial_sort=sort, run__checkpoint_every=30, run__sample_every=10,
+                          run__trajectory_every=30, shear__rate=1.0, run__timestep=1e-4, run__threads=1,
+                          run__progress=False)
+        final = simulation.run(cfg, tmp_path / str(sort), start.copy(), progress=False, prepare_log=lambda m: None)
+        out.append((final, read_thermo(tmp_path / str(sort) / "thermo.csv")))
+    (a, ta), (b, tb) = out
+    assert np.array_equal(a.radii, start.radii) and np.array_equal(b.radii, start.radii)
+    for name in ("positions", "velocities", "omegas"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9)
+    for col in ("sigma_xz", "temperature", "temperature_rot", "sigma_xz_lubrication"):
+        np.testing.assert_allclose(tb[col], ta[col], rtol=1e-7, atol=1e-7 * np.abs(ta[col]).max())
+
+
 def test_bidisperse_run_through_densesusp_run_reads_back(tmp_path):
     """examples/bidisperse.toml on the native engine (velocity Verlet, Brownian), N = 200 at φ = 0.4, γ̇ = 1, 100
     steps: thermo.csv (stresslet 2.5 φ exactly, finite η_r), trajectory.gsd (diameters, a type per size) and the
