@@ -286,18 +286,63 @@ def test_bidisperse_run_through_densesusp_run_reads_back(tmp_path):
     assert final.step == 100 and set(np.unique(final.radii)) == {0.5, 0.7}
 
 
-def test_sizes_refused_with_the_implicit_step_and_with_friction():
+def test_sizes_refused_with_the_implicit_step():
     from densesusp.registry import sizes_refusal
 
-    assert sizes_refusal("native", "verlet", "system.radii", brownian=True, distribution=True) is None
+    assert sizes_refusal("native", "verlet", "system.radii", brownian=True, distribution=True, friction=True) is None
     line = sizes_refusal("native", "implicit", "system.radii")
     assert "run.integrator = 'implicit'" in line and "\n" not in line
-    line = sizes_refusal("native", "verlet", "system.radii", friction=True)
-    assert "model.friction = true" in line and "\n" not in line
-    with pytest.raises(ConfigError, match="model.friction = true is not allowed"):
-        RunConfig().replace({"system.radii": [A1, A2], "model.friction": True}).check_runnable()
     with pytest.raises(ConfigError, match="run.integrator = 'implicit' of run.engine = 'native'"):
         RunConfig().replace({"system.radii": [A1, A2], "run.integrator": "implicit"}).check_runnable()
-    st = pair(0.1)
-    with pytest.raises(ConfigError, match="model.friction = true is not allowed with spheres of several sizes"):
-        evaluate(st, model__friction=True)
+
+
+@pytest.mark.parametrize("mu", [10.0, 1e-3])
+def test_frictional_contact_of_unequal_spheres(mu):
+    """Sphere 2 (a = 0.7) overlaps sphere 1 (a = ½) by δ along ẑ; sphere 1 slides along x and both spin about ŷ.
+    One evaluation from a fresh spring: F_n = −k δ n on 1, the spring s = Δv_t Δt with the surface velocity
+    Δv = v_2 − v_1 − (a1 ω1 + a2 ω2) × n, F_t = k s (μ = 10: stuck) or capped at μ k δ (μ = 10⁻³: sliding), the
+    torques a_i n × F_t, Newton's third law."""
+    delta, dt, v, w1, w2 = 0.01, 1e-4, 0.3, 0.4, -0.2
+    st = pair(-delta)
+    st.velocities[0] = [v, 0, 0]
+    st.omegas[0] = [0, w1, 0]
+    st.omegas[1] = [0, w2, 0]
+    eng = NativeEngine(base_config(model__friction=True, model__friction_coefficient=mu, run__timestep=dt), threads=1,
+                       kT=0.0, rate=0.0, settings=ForceSettings(lubrication=False, brownian=False, repulsion=True,
+                                                                drag=False))
+    eng.start(st)
+    eng.compute_forces(st, 0)
+    k = eng.forces.contact_stiffness
+    st_t = (-v - (A1 * w1 + A2 * w2)) * dt  # ŷ × ẑ = x̂
+    ft = k * st_t if abs(st_t) < mu * delta else k * mu * delta * math.copysign(1.0, st_t)
+    np.testing.assert_allclose(eng.force[0], [ft, 0, -k * delta], rtol=1e-9)
+    np.testing.assert_allclose(eng.force[1], -eng.force[0], rtol=1e-14)
+    np.testing.assert_allclose(eng.torque[0], [0, A1 * ft, 0], rtol=1e-9)  # ẑ × x̂ = ŷ
+    np.testing.assert_allclose(eng.torque[1], [0, A2 * ft, 0], rtol=1e-9)
+    net = eng.contacts()
+    assert len(net["pairs"]) == 1
+    assert bool(net["sliding"][0]) == (mu < 1)
+
+
+def test_unequal_sphere_contacts_at_beta_one_equal_the_equal_sphere_contacts():
+    """Friction on a dense state of one size (fcc sites 1.01 d apart, φ = 0.72, jittered: contacts), 20 Verlet steps
+    with the unequal-sphere kernels given radii ½ and with the equal-sphere ones: the same springs and forces to
+    round-off."""
+    out = []
+    for sized in (False, True):
+        st = dense_state(n=256, phi=0.72, seed=5, rate=10.0)
+        c = base_config(system__n_particles=256, model__friction=True,
+                        shear__rate=10.0, run__timestep=1e-5)
+        eng = NativeEngine(c, threads=1, kT=1.0, rate=10.0)
+        eng.forces.sized_kernels = sized
+        eng.start(st)
+        for _ in range(20):
+            eng.step(st)
+        eng.store_contacts(st)
+        out.append((st.positions.copy(), eng.force.copy(), st.contact_pairs.copy(), st.contact_springs.copy()))
+    (x0, f0, p0, s0), (x1, f1, p1, s1) = out
+    assert len(p0) > 50
+    np.testing.assert_array_equal(p1, p0)
+    np.testing.assert_allclose(s1, s0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(x1, x0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(f1, f0, rtol=1e-8, atol=1e-8 * np.abs(f0).max())

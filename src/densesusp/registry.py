@@ -22,7 +22,7 @@ commas) and from the entry points of group ``densesusp.plugins`` (a module, or a
 arguments); importing the module registers what it defines. (A sweep's worker processes find plug-ins the same
 way: an engine registered only by a script's own call is not seen there.) Spheres of several sizes are run only
 by an engine (and integrator) declaring ``sizes`` (:func:`sizes_refusal`): the native engine with velocity Verlet
-(frictionless, Brownian or not, discrete sizes or a distribution; not the implicit step), and the LAMMPS engine,
+(with friction or without, Brownian or not, discrete sizes or a distribution; not the implicit step), and the LAMMPS engine,
 through its polydisperse styles, for discrete sizes without friction or Brownian forces (``sizes_friction``,
 ``sizes_brownian``, ``size_distribution``).
 """
@@ -242,7 +242,7 @@ def _who_runs(capability: str, value) -> str:
 # ---------------------------------------------------------------------- the built-in plug-ins
 register_engine("native", "densesusp.engines.native:NativeEngine", EngineCapabilities(
     shear_modes=("rate", "stress", "oscillatory"), friction=True, stoppable=True, threads=True, compiles=True,
-    sizes=True, sizes_friction=False))
+    sizes=True))
 register_engine("lammps", "densesusp.engines.lammps:LammpsEngine", EngineCapabilities(
     integrators=("verlet",), shear_modes=("rate",), friction=True, ranks=True, sizes=True, sizes_friction=False,
     sizes_brownian=False, size_distribution=False))

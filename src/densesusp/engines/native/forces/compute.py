@@ -27,7 +27,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ....errors import ConfigError
 from ....model import N_FORCE_LAWS, RADIUS, ForceSettings, active_laws, law_parameters
 from ..neighbors import VerletList
 from . import pair as pairmod
@@ -101,9 +100,6 @@ class ForceComputation:
             return self._radii_of[1]
         one = np.all(radii == RADIUS) and not self.sized_kernels
         out = None if one else np.ascontiguousarray(radii, dtype=np.float64)
-        if out is not None and self.friction:
-            raise ConfigError("model.friction = true is not allowed with spheres of several sizes in the native "
-                              "engine: its frictional contacts are for spheres of one size (docs/model.md, Sizes)")
         if out is not None:
             amax = float(out.max())
             values = law_parameters(self.config)

@@ -26,6 +26,10 @@ the list is rebuilt the history is packed into a (i, j)-sorted contact list (:fu
 apart than the list cutoff, i.e. open, and is dropped). Both are exact copies, so a rebuild does not change a
 spring and a resumed run continues bit for bit.
 
+Unequal spheres (pair.py passes them): contact at r < a_i + a_j, δ = a_i + a_j − r, the surface velocity with
+a_i ω_i + a_j ω_j in place of a (ω_i + ω_j) (``ws`` weighted, ``a`` = 1), and the torques a_i n × F_t on i and
+a_j n × F_t on j; k and μ as for equal spheres.
+
 Note: ``contact_pair`` is inlined into the cached kernel of ``pair.py``; numba's cache does not track this file for
 it, so after editing ``contact_pair`` delete ``forces/__pycache__/pair.*.nb[ic]`` (or touch pair.py).
 """

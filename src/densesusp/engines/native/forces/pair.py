@@ -8,8 +8,10 @@ applied without atomics and the result does not depend on thread scheduling. The
 
 Spheres of several sizes (``Particles.radii``; docs/model.md, Sizes): the gap h = r − a_i − a_j, the unequal-sphere
 lubrication and its pair noise (:func:`.lubrication.resistances_sized`), cut at the gap h_out min(a_i, a_j)/a, and
-the repulsion on that gap, cut at the equal spheres' gap r_yukawa − 2a. Without radii (None) the kernel is a numba
-specialisation with the equal-sphere arithmetic alone. Frictional contacts of unequal spheres are refused.
+the repulsion on that gap, cut at the equal spheres' gap r_yukawa − 2a, and the frictional contacts at
+r < a_i + a_j (δ = a_i + a_j − r, the tangential velocity with a_i ω_i + a_j ω_j, torques a_i n × F_t and
+a_j n × F_t; :mod:`.contact`). Without radii (None) the kernel is a numba specialisation with the equal-sphere
+arithmetic alone.
 
 Pair virial (shared/MODEL.md, Observables): with d = r_j − r_i and F the force on i from j, each of i and j gets
 ``½ d_α F_β`` (= −½ r^ij_α F^ij_β, LAMMPS's order), accumulated per force law.
@@ -204,6 +206,8 @@ def _pair_kernel(pos, vel, omg, tags, radii, row_start, neighbors, lx, ly, lz, s
             rmax = 2.0 * amax + h_lub * amax
         if use_rep and 2.0 * amax + h_yuk > rmax:
             rmax = 2.0 * amax + h_yuk
+        if use_fric and 2.0 * amax > rmax:
+            rmax = 2.0 * amax
     rmax2 = rmax * rmax
     noise = 2.0 * kT / dt
     vrate = rate * lz
@@ -226,7 +230,11 @@ def _pair_kernel(pos, vel, omg, tags, radii, row_start, neighbors, lx, ly, lz, s
                 dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
                                               pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
                 r2 = dx * dx + dy * dy + dz * dz
-                if use_fric and r2 >= rc2 and flags[q] != 0:  # the contact opened: the history is gone
+                rcq2 = rc2
+                if radii is not None:  # unequal spheres: contact at r = a_i + a_j
+                    rsum = radii[i] + radii[j]
+                    rcq2 = rsum * rsum
+                if use_fric and r2 >= rcq2 and flags[q] != 0:  # the contact opened: the history is gone
                     springs[q, 0] = 0.0
                     springs[q, 1] = 0.0
                     springs[q, 2] = 0.0
@@ -313,29 +321,57 @@ def _pair_kernel(pos, vel, omg, tags, radii, row_start, neighbors, lx, ly, lz, s
                     fy += rfy
                     fz += rfz
                     _book(vb, pb, want_virial, want_particle, F_REP, i, j, dx, dy, dz, rfx, rfy, rfz)
-                if use_fric and r < r_c:
-                    delta = r_c - r
-                    cnx, cny, cnz, ctx, cty, ctz, slide = contact_pair(
-                        nx, ny, nz, delta, vel[j, 0] - vel[i, 0] - k * vrate, vel[j, 1] - vel[i, 1],
-                        vel[j, 2] - vel[i, 2], omg[i, 0] + omg[j, 0], omg[i, 1] + omg[j, 1], omg[i, 2] + omg[j, 2],
-                        a, k_c, mu, dt, springs, q, update_history)
-                    flags[q] = 3 if slide else 1
-                    overlaps[q] = delta
-                    fx += cnx + ctx
-                    fy += cny + cty
-                    fz += cnz + ctz
-                    # a n × F_t on both spheres
-                    cqx = a * (ny * ctz - nz * cty)
-                    cqy = a * (nz * ctx - nx * ctz)
-                    cqz = a * (nx * cty - ny * ctx)
-                    tix += cqx
-                    tiy += cqy
-                    tiz += cqz
-                    tjx += cqx
-                    tjy += cqy
-                    tjz += cqz
-                    _book(vb, pb, want_virial, want_particle, F_CONTACT, i, j, dx, dy, dz, cnx, cny, cnz)
-                    _book(vb, pb, want_virial, want_particle, F_FRICTION, i, j, dx, dy, dz, ctx, cty, ctz)
+                fric_on = use_fric and r < r_c
+                if radii is not None:
+                    fric_on = use_fric and r < radii[i] + radii[j]
+                if fric_on:
+                    if radii is None:
+                        delta = r_c - r
+                        cnx, cny, cnz, ctx, cty, ctz, slide = contact_pair(
+                            nx, ny, nz, delta, vel[j, 0] - vel[i, 0] - k * vrate, vel[j, 1] - vel[i, 1],
+                            vel[j, 2] - vel[i, 2], omg[i, 0] + omg[j, 0], omg[i, 1] + omg[j, 1],
+                            omg[i, 2] + omg[j, 2], a, k_c, mu, dt, springs, q, update_history)
+                        flags[q] = 3 if slide else 1
+                        overlaps[q] = delta
+                        fx += cnx + ctx
+                        fy += cny + cty
+                        fz += cnz + ctz
+                        # a n × F_t on both spheres
+                        cqx = a * (ny * ctz - nz * cty)
+                        cqy = a * (nz * ctx - nx * ctz)
+                        cqz = a * (nx * cty - ny * ctx)
+                        tix += cqx
+                        tiy += cqy
+                        tiz += cqz
+                        tjx += cqx
+                        tjy += cqy
+                        tjz += cqz
+                        _book(vb, pb, want_virial, want_particle, F_CONTACT, i, j, dx, dy, dz, cnx, cny, cnz)
+                        _book(vb, pb, want_virial, want_particle, F_FRICTION, i, j, dx, dy, dz, ctx, cty, ctz)
+                    else:  # unequal spheres: δ = a_i + a_j − r, the lever arms a_i, a_j
+                        ai = radii[i]
+                        aj = radii[j]
+                        delta = (ai + aj) - r
+                        cnx, cny, cnz, ctx, cty, ctz, slide = contact_pair(
+                            nx, ny, nz, delta, vel[j, 0] - vel[i, 0] - k * vrate, vel[j, 1] - vel[i, 1],
+                            vel[j, 2] - vel[i, 2], ai * omg[i, 0] + aj * omg[j, 0], ai * omg[i, 1] + aj * omg[j, 1],
+                            ai * omg[i, 2] + aj * omg[j, 2], 1.0, k_c, mu, dt, springs, q, update_history)
+                        flags[q] = 3 if slide else 1
+                        overlaps[q] = delta
+                        fx += cnx + ctx
+                        fy += cny + cty
+                        fz += cnz + ctz
+                        cqx = ny * ctz - nz * cty  # n × F_t, times each sphere's radius
+                        cqy = nz * ctx - nx * ctz
+                        cqz = nx * cty - ny * ctx
+                        tix += ai * cqx
+                        tiy += ai * cqy
+                        tiz += ai * cqz
+                        tjx += aj * cqx
+                        tjy += aj * cqy
+                        tjz += aj * cqz
+                        _book(vb, pb, want_virial, want_particle, F_CONTACT, i, j, dx, dy, dz, cnx, cny, cnz)
+                        _book(vb, pb, want_virial, want_particle, F_FRICTION, i, j, dx, dy, dz, ctx, cty, ctz)
                 fb[i, 0] += fx
                 fb[i, 1] += fy
                 fb[i, 2] += fz
