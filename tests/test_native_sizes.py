@@ -125,6 +125,13 @@ def test_repulsion_on_the_gap_of_unequal_spheres():
         np.testing.assert_allclose(eng.force[1], [0, 0, expected], rtol=1e-12, atol=1e-300)
 
 
+def test_closest_pair_diagnostic_takes_the_pairs_radii():
+    st = pair(0.05)
+    eng = evaluate(st)
+    i, j, gap = eng.forces.closest_pair(st)
+    assert (i, j) == (0, 1) and gap == pytest.approx(0.05, rel=1e-9)
+
+
 def test_one_body_drag_per_radius():
     st = pair(0.8)  # beyond the lubrication range (gap < 0.5 min(a1, a2)/½ = 0.5)
     st.velocities[:] = [[0.2, -0.1, 0.3], [0.1, 0.4, -0.2]]

@@ -204,7 +204,7 @@ class ForceComputation:
             return None
         box = state.box
         i, j, gap = closest_pair(state.positions, self.verlet.row_start, self.verlet.neighbors, box.lx, box.ly,
-                                 box.lz, box.shift)
+                                 box.lz, box.shift, self.radii_of(state))
         return (int(self._tags[i]), int(self._tags[j]), gap) if i >= 0 else (i, j, gap)
 
     # ------------------------------------------------------------------ contacts

@@ -387,8 +387,11 @@ def _pair_kernel(pos, vel, omg, tags, radii, row_start, neighbors, lx, ly, lz, s
 
 
 @njit(cache=True)
-def closest_pair(pos, row_start, neighbors, lx, ly, lz, shift):
-    """(i, j, gap) of the pair with the smallest surface gap in the list (for diagnostics)."""
+def closest_pair(pos, row_start, neighbors, lx, ly, lz, shift, radii=None):
+    """(i, j, gap) of the pair with the smallest surface gap in the list (for diagnostics); ``radii``: the gaps
+    r − a_i − a_j of unequal spheres (None: r − d)."""
+    if radii is not None:
+        return _closest_sized_pair(pos, row_start, neighbors, lx, ly, lz, shift, radii)
     best = np.inf
     bi = -1
     bj = -1
@@ -403,3 +406,21 @@ def closest_pair(pos, row_start, neighbors, lx, ly, lz, shift):
                 bi = i
                 bj = j
     return bi, bj, best - 1.0
+
+
+@njit(cache=True)
+def _closest_sized_pair(pos, row_start, neighbors, lx, ly, lz, shift, radii):
+    best = np.inf
+    bi = -1
+    bj = -1
+    for i in range(pos.shape[0]):
+        for q in range(row_start[i], row_start[i + 1]):
+            j = neighbors[q]
+            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
+                                          pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
+            gap = math.sqrt(dx * dx + dy * dy + dz * dz) - radii[i] - radii[j]
+            if gap < best:
+                best = gap
+                bi = i
+                bj = j
+    return bi, bj, best
