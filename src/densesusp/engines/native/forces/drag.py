@@ -7,7 +7,7 @@ plus three force and three torque numbers of variance 2 kT (6π η0 a)/Δt and 2
 forces add no virial. The kernel also sums the chunk buffers of the pair pass, completing the forces.
 
 Spheres of several sizes (``radii``, None for one size: its own numba specialisation): each sphere's a_i in the
-drag 6π η0 a_i, the torque drag 8π η0 a_i³, their noise and the stresslet (:func:`stresslet_weights`: (a_i/a)³).
+drag 6π η0 a_i, the torque drag 8π η0 a_i³ and their noise (the stresslet (a_i/a)³ S: engines/observables.py).
 """
 
 import math
@@ -93,7 +93,3 @@ def stresslet(eta0: float, a: float, rate: float) -> np.ndarray:
     s[0, 2] = s[2, 0] = (20.0 / 3.0) * math.pi * eta0 * a**3 * 0.5 * rate
     return s
 
-
-def stresslet_weights(radii, a: float) -> np.ndarray:
-    """Each sphere's stresslet relative to the model sphere's, (a_i/a)³."""
-    return (np.asarray(radii, dtype=np.float64) / a) ** 3
