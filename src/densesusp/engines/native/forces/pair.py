@@ -6,6 +6,13 @@ contiguous row blocks ("chunks"); each chunk accumulates into its own force buff
 applied without atomics and the result does not depend on thread scheduling. The chunk count is fixed
 (``N_CHUNKS``), so results are also independent of the thread count.
 
+Spheres of several sizes (``Particles.radii``; docs/model.md, Sizes): the gap h = r − a_i − a_j, the unequal-sphere
+lubrication and its pair noise (:func:`.lubrication.resistances_sized`), cut at the gap h_out min(a_i, a_j)/a, and
+the repulsion on that gap, cut at the equal spheres' gap r_yukawa − 2a, and the frictional contacts at
+r < a_i + a_j (δ = a_i + a_j − r, the tangential velocity with a_i ω_i + a_j ω_j, torques a_i n × F_t and
+a_j n × F_t; :mod:`.contact`). Without radii (None) the kernel is a numba specialisation with the equal-sphere
+arithmetic alone.
+
 Pair virial (shared/MODEL.md, Observables): with d = r_j − r_i and F the force on i from j, each of i and j gets
 ``½ d_α F_β`` (= −½ r^ij_α F^ij_β, LAMMPS's order), accumulated per force law.
 """
@@ -17,9 +24,9 @@ import numpy as np
 from numba import njit, prange
 
 from ..neighbors import minimum_image
-from .brownian import brownian_pair_ids
+from .brownian import brownian_pair_ids, brownian_pair_ids_sized
 from .contact import contact_pair
-from .lubrication import lubrication_pair, resistances
+from .lubrication import lubrication_pair, lubrication_pair_sized, resistances, resistances_sized
 from .yukawa import yukawa_magnitude
 from ....model import (F_BROWN, F_CONTACT, F_FRICTION, F_LUB, F_REP, FORCE_LAW_NAMES, FORCE_LAWS,  # noqa: F401
                         N_FORCE_LAWS, RADIUS)
@@ -54,12 +61,14 @@ def pack_parameters(values: dict, settings, friction: bool) -> np.ndarray:
 
 
 class Particles(NamedTuple):
-    """The rows the pair pass reads: positions, velocities, angular velocities (N, 3), particle IDs (N,)."""
+    """The rows the pair pass reads: positions, velocities, angular velocities (N, 3), particle IDs (N,) and radii
+    (N,), or None for spheres of one size (its own numba specialisation: the equal-sphere arithmetic)."""
 
     pos: np.ndarray
     vel: np.ndarray
     omg: np.ndarray
     tags: np.ndarray
+    radii: np.ndarray | None = None
 
 
 class PairList(NamedTuple):
@@ -158,7 +167,7 @@ FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
+def _pair_kernel(pos, vel, omg, tags, radii, row_start, neighbors, lx, ly, lz, shift, params, seed, step,
                  force_buf, torque_buf, want_virial, virial_buf, want_particle, particle_buf,
                  springs, flags, overlaps, update_history, pn, ph, pk, pres):
     n = pos.shape[0]
@@ -188,6 +197,17 @@ def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, p
         rmax = r_yuk
     if use_fric and r_c > rmax:
         rmax = r_c
+    h_lub = (r_lub - 2.0 * a) / a  # unequal spheres: the outer gap per unit of the smaller radius
+    h_yuk = r_yuk - 2.0 * a  # and the repulsion's gap
+    if radii is not None:
+        amax = radii.max()
+        rmax = 0.0
+        if use_lub:
+            rmax = 2.0 * amax + h_lub * amax
+        if use_rep and 2.0 * amax + h_yuk > rmax:
+            rmax = 2.0 * amax + h_yuk
+        if use_fric and 2.0 * amax > rmax:
+            rmax = 2.0 * amax
     rmax2 = rmax * rmax
     noise = 2.0 * kT / dt
     vrate = rate * lz
@@ -210,7 +230,11 @@ def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, p
                 dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
                                               pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
                 r2 = dx * dx + dy * dy + dz * dz
-                if use_fric and r2 >= rc2 and flags[q] != 0:  # the contact opened: the history is gone
+                rcq2 = rc2
+                if radii is not None:  # unequal spheres: contact at r = a_i + a_j
+                    rsum = radii[i] + radii[j]
+                    rcq2 = rsum * rsum
+                if use_fric and r2 >= rcq2 and flags[q] != 0:  # the contact opened: the history is gone
                     springs[q, 0] = 0.0
                     springs[q, 1] = 0.0
                     springs[q, 2] = 0.0
@@ -228,33 +252,67 @@ def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, p
                 nz = dz * inv_r
                 h = r - 2.0 * a
                 acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # F on i, τ on i, τ on j
-                if use_lub and r < r_lub:
-                    xi_eff = max(h / a, xi_in)
-                    a_sq, a_sh, a_pu = resistances(xi_eff, eta0, a)
-                    if pres is not None:
-                        pn[q, 0] = nx
-                        pn[q, 1] = ny
-                        pn[q, 2] = nz
-                        ph[q] = h
-                        pk[q] = k
-                        pres[q, 0] = a_sq
-                        pres[q, 1] = a_sh
-                        pres[q, 2] = a_pu
-                    dvx = vel[j, 0] - vel[i, 0] - k * vrate
-                    dvy = vel[j, 1] - vel[i, 1]
-                    dvz = vel[j, 2] - vel[i, 2]
-                    lub = lubrication_pair(nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
-                                           omg[j, 0], omg[j, 1], omg[j, 2], a, rate, a_sq, a_sh, a_pu)
-                    acc = _add9(acc, lub)
-                    _book(vb, pb, want_virial, want_particle, F_LUB, i, j, dx, dy, dz, lub[0], lub[1], lub[2])
-                    if use_brown:
-                        bro = brownian_pair_ids(tags[i], tags[j], n, seed, step, nx, ny, nz, a,
-                                                math.sqrt(noise * a_sq), math.sqrt(noise * a_sh),
-                                                math.sqrt(noise * a_pu))
-                        acc = _add9(acc, bro)
-                        _book(vb, pb, want_virial, want_particle, F_BROWN, i, j, dx, dy, dz, bro[0], bro[1], bro[2])
+                rep_on = use_rep and r < r_yuk
+                if radii is None:  # spheres of one size (a numba specialisation of its own)
+                    if use_lub and r < r_lub:
+                        xi_eff = max(h / a, xi_in)
+                        a_sq, a_sh, a_pu = resistances(xi_eff, eta0, a)
+                        if pres is not None:
+                            pn[q, 0] = nx
+                            pn[q, 1] = ny
+                            pn[q, 2] = nz
+                            ph[q] = h
+                            pk[q] = k
+                            pres[q, 0] = a_sq
+                            pres[q, 1] = a_sh
+                            pres[q, 2] = a_pu
+                        dvx = vel[j, 0] - vel[i, 0] - k * vrate
+                        dvy = vel[j, 1] - vel[i, 1]
+                        dvz = vel[j, 2] - vel[i, 2]
+                        lub = lubrication_pair(nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
+                                               omg[j, 0], omg[j, 1], omg[j, 2], a, rate, a_sq, a_sh, a_pu)
+                        acc = _add9(acc, lub)
+                        _book(vb, pb, want_virial, want_particle, F_LUB, i, j, dx, dy, dz, lub[0], lub[1], lub[2])
+                        if use_brown:
+                            bro = brownian_pair_ids(tags[i], tags[j], n, seed, step, nx, ny, nz, a,
+                                                    math.sqrt(noise * a_sq), math.sqrt(noise * a_sh),
+                                                    math.sqrt(noise * a_pu))
+                            acc = _add9(acc, bro)
+                            _book(vb, pb, want_virial, want_particle, F_BROWN, i, j, dx, dy, dz, bro[0], bro[1],
+                                  bro[2])
+                else:  # unequal spheres (lubrication.py): h = r − a_i − a_j, ξ = h/ā, cut at h_out min(a_i, a_j)/a
+                    ai = radii[i]
+                    aj = radii[j]
+                    h = r - ai - aj
+                    if use_lub and h < h_lub * min(ai, aj):
+                        xi_eff = max(h / (0.5 * (ai + aj)), xi_in)
+                        a_sq, a_sh, a_pu = resistances_sized(xi_eff, eta0, ai, aj)
+                        if pres is not None:
+                            pn[q, 0] = nx
+                            pn[q, 1] = ny
+                            pn[q, 2] = nz
+                            ph[q] = h
+                            pk[q] = k
+                            pres[q, 0] = a_sq
+                            pres[q, 1] = a_sh
+                            pres[q, 2] = a_pu
+                        dvx = vel[j, 0] - vel[i, 0] - k * vrate
+                        dvy = vel[j, 1] - vel[i, 1]
+                        dvz = vel[j, 2] - vel[i, 2]
+                        lub = lubrication_pair_sized(nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
+                                                     omg[j, 0], omg[j, 1], omg[j, 2], ai, aj, rate, a_sq, a_sh, a_pu)
+                        acc = _add9(acc, lub)
+                        _book(vb, pb, want_virial, want_particle, F_LUB, i, j, dx, dy, dz, lub[0], lub[1], lub[2])
+                        if use_brown:
+                            bro = brownian_pair_ids_sized(tags[i], tags[j], n, seed, step, nx, ny, nz, ai, aj,
+                                                          math.sqrt(noise * a_sq), math.sqrt(noise * a_sh),
+                                                          math.sqrt(noise * a_pu))
+                            acc = _add9(acc, bro)
+                            _book(vb, pb, want_virial, want_particle, F_BROWN, i, j, dx, dy, dz, bro[0], bro[1],
+                                  bro[2])
+                    rep_on = use_rep and h < h_yuk
                 fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz = acc
-                if use_rep and r < r_yuk:
+                if rep_on:
                     f = -yukawa_magnitude(h, yuk_a, yuk_kappa)
                     rfx = f * nx
                     rfy = f * ny
@@ -263,29 +321,57 @@ def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, p
                     fy += rfy
                     fz += rfz
                     _book(vb, pb, want_virial, want_particle, F_REP, i, j, dx, dy, dz, rfx, rfy, rfz)
-                if use_fric and r < r_c:
-                    delta = r_c - r
-                    cnx, cny, cnz, ctx, cty, ctz, slide = contact_pair(
-                        nx, ny, nz, delta, vel[j, 0] - vel[i, 0] - k * vrate, vel[j, 1] - vel[i, 1],
-                        vel[j, 2] - vel[i, 2], omg[i, 0] + omg[j, 0], omg[i, 1] + omg[j, 1], omg[i, 2] + omg[j, 2],
-                        a, k_c, mu, dt, springs, q, update_history)
-                    flags[q] = 3 if slide else 1
-                    overlaps[q] = delta
-                    fx += cnx + ctx
-                    fy += cny + cty
-                    fz += cnz + ctz
-                    # a n × F_t on both spheres
-                    cqx = a * (ny * ctz - nz * cty)
-                    cqy = a * (nz * ctx - nx * ctz)
-                    cqz = a * (nx * cty - ny * ctx)
-                    tix += cqx
-                    tiy += cqy
-                    tiz += cqz
-                    tjx += cqx
-                    tjy += cqy
-                    tjz += cqz
-                    _book(vb, pb, want_virial, want_particle, F_CONTACT, i, j, dx, dy, dz, cnx, cny, cnz)
-                    _book(vb, pb, want_virial, want_particle, F_FRICTION, i, j, dx, dy, dz, ctx, cty, ctz)
+                fric_on = use_fric and r < r_c
+                if radii is not None:
+                    fric_on = use_fric and r < radii[i] + radii[j]
+                if fric_on:
+                    if radii is None:
+                        delta = r_c - r
+                        cnx, cny, cnz, ctx, cty, ctz, slide = contact_pair(
+                            nx, ny, nz, delta, vel[j, 0] - vel[i, 0] - k * vrate, vel[j, 1] - vel[i, 1],
+                            vel[j, 2] - vel[i, 2], omg[i, 0] + omg[j, 0], omg[i, 1] + omg[j, 1],
+                            omg[i, 2] + omg[j, 2], a, k_c, mu, dt, springs, q, update_history)
+                        flags[q] = 3 if slide else 1
+                        overlaps[q] = delta
+                        fx += cnx + ctx
+                        fy += cny + cty
+                        fz += cnz + ctz
+                        # a n × F_t on both spheres
+                        cqx = a * (ny * ctz - nz * cty)
+                        cqy = a * (nz * ctx - nx * ctz)
+                        cqz = a * (nx * cty - ny * ctx)
+                        tix += cqx
+                        tiy += cqy
+                        tiz += cqz
+                        tjx += cqx
+                        tjy += cqy
+                        tjz += cqz
+                        _book(vb, pb, want_virial, want_particle, F_CONTACT, i, j, dx, dy, dz, cnx, cny, cnz)
+                        _book(vb, pb, want_virial, want_particle, F_FRICTION, i, j, dx, dy, dz, ctx, cty, ctz)
+                    else:  # unequal spheres: δ = a_i + a_j − r, the lever arms a_i, a_j
+                        ai = radii[i]
+                        aj = radii[j]
+                        delta = (ai + aj) - r
+                        cnx, cny, cnz, ctx, cty, ctz, slide = contact_pair(
+                            nx, ny, nz, delta, vel[j, 0] - vel[i, 0] - k * vrate, vel[j, 1] - vel[i, 1],
+                            vel[j, 2] - vel[i, 2], ai * omg[i, 0] + aj * omg[j, 0], ai * omg[i, 1] + aj * omg[j, 1],
+                            ai * omg[i, 2] + aj * omg[j, 2], 1.0, k_c, mu, dt, springs, q, update_history)
+                        flags[q] = 3 if slide else 1
+                        overlaps[q] = delta
+                        fx += cnx + ctx
+                        fy += cny + cty
+                        fz += cnz + ctz
+                        cqx = ny * ctz - nz * cty  # n × F_t, times each sphere's radius
+                        cqy = nz * ctx - nx * ctz
+                        cqz = nx * cty - ny * ctx
+                        tix += ai * cqx
+                        tiy += ai * cqy
+                        tiz += ai * cqz
+                        tjx += aj * cqx
+                        tjy += aj * cqy
+                        tjz += aj * cqz
+                        _book(vb, pb, want_virial, want_particle, F_CONTACT, i, j, dx, dy, dz, cnx, cny, cnz)
+                        _book(vb, pb, want_virial, want_particle, F_FRICTION, i, j, dx, dy, dz, ctx, cty, ctz)
                 fb[i, 0] += fx
                 fb[i, 1] += fy
                 fb[i, 2] += fz
@@ -301,8 +387,11 @@ def _pair_kernel(pos, vel, omg, tags, row_start, neighbors, lx, ly, lz, shift, p
 
 
 @njit(cache=True)
-def closest_pair(pos, row_start, neighbors, lx, ly, lz, shift):
-    """(i, j, gap) of the pair with the smallest surface gap in the list (for diagnostics)."""
+def closest_pair(pos, row_start, neighbors, lx, ly, lz, shift, radii=None):
+    """(i, j, gap) of the pair with the smallest surface gap in the list (for diagnostics); ``radii``: the gaps
+    r − a_i − a_j of unequal spheres (None: r − d)."""
+    if radii is not None:
+        return _closest_sized_pair(pos, row_start, neighbors, lx, ly, lz, shift, radii)
     best = np.inf
     bi = -1
     bj = -1
@@ -317,3 +406,21 @@ def closest_pair(pos, row_start, neighbors, lx, ly, lz, shift):
                 bi = i
                 bj = j
     return bi, bj, best - 1.0
+
+
+@njit(cache=True)
+def _closest_sized_pair(pos, row_start, neighbors, lx, ly, lz, shift, radii):
+    best = np.inf
+    bi = -1
+    bj = -1
+    for i in range(pos.shape[0]):
+        for q in range(row_start[i], row_start[i + 1]):
+            j = neighbors[q]
+            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
+                                          pos[j, 2] - pos[i, 2], lx, ly, lz, shift)
+            gap = math.sqrt(dx * dx + dy * dy + dz * dz) - radii[i] - radii[j]
+            if gap < best:
+                best = gap
+                bi = i
+                bj = j
+    return bi, bj, best
