@@ -49,6 +49,8 @@ def _block_error(x, blocks=10):
     return float(np.std(means, ddof=1) / np.sqrt(blocks))
 
 
+# sampled with η: pressure, contacts per particle (2 × pairs / N), sliding fraction, mean and max overlap (in d)
+CONTACT_KEYS = ("pressure", "contacts", "sliding_fraction", "mean_overlap", "max_overlap")
 IMPLICIT_KEYS = ("adapt_fraction", "dt_max", "cg_tolerance", "cg_preconditioner")
 
 
@@ -88,8 +90,9 @@ def run_window(state, integrator, strain, threads, rate=10.0, sample_every=10, f
     eng.start(st)
     s0 = st.strain
     eta, its, dts = [], [], []
+    obs = {key: [] for key in CONTACT_KEYS}
     k = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     while st.strain < s0 + strain:
         want = k % sample_every == sample_every - 1
         eng.step(st, want_virial=want)
@@ -97,12 +100,18 @@ def run_window(state, integrator, strain, threads, rate=10.0, sample_every=10, f
         if implicit_of(eng) is not None:
             its.append(implicit_of(eng).cg_iterations)
         if want:
-            eta.append(eng.observables(st)["eta_r"] - 1.0)  # η_r − 1, as docs/implicit.md quotes
+            row = eng.observables(st)
+            eta.append(row["eta_r"] - 1.0)  # η_r − 1, as docs/implicit.md quotes
+            for key in CONTACT_KEYS:
+                if key in row:
+                    obs[key].append(row[key] * (2.0 / st.n if key == "contacts" else 1.0))
         k += 1
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return {"integrator": integrator, "steps": k, "wall": wall, "strain_per_s": (st.strain - s0) / wall,
             "dt": float(np.mean(dts)), "cg": float(np.mean(its)) if its else float("nan"),
             "eta": float(np.mean(eta)), "eta_sd": _block_error(eta), "us_per_step": 1e6 * wall / k,
+            "cpu": cpu, "strain_per_cpu_s": (st.strain - s0) / cpu,
+            **{key: (float(np.mean(v)), _block_error(v)) for key, v in obs.items() if v},
             "force_time": eng.forces.force_time, "dt_last": implicit_of(eng).dt if implicit_of(eng) is not None else eng.dt}
 
 
@@ -141,7 +150,7 @@ def main(argv=None):
     ap.add_argument("--preshear", type=float, default=0.3)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--fractions", type=float, nargs="+", default=[0.2, 0.3], help="run.adapt_fraction values")
-    ap.add_argument("--dt-max", type=float, default=1e-3)
+    ap.add_argument("--dt-max", type=float, nargs="+", default=[1e-3], help="[run.implicit] dt_max values")
     ap.add_argument("--cg-tolerances", type=float, nargs="+", default=[1e-4])
     ap.add_argument("--preconditioners", nargs="+", default=[None],
                     help="[run.implicit] cg_preconditioner values (default: the tree's default)")
@@ -152,6 +161,7 @@ def main(argv=None):
     ap.add_argument("--lammps", action="store_true", help="add LAMMPS (1 rank) on the same state and window")
     ap.add_argument("--verlet-dt", type=float, default=None,
                     help="Verlet's Δt (default: 2e-5 at γ̇ >= 2 or with friction, else min(1e-4, 2e-4/γ̇))")
+    ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
     args = ap.parse_args(argv)
     import numba
 
@@ -165,37 +175,71 @@ def main(argv=None):
         st = sheared_state(args.n, args.rate, args.preshear, args.threads)
     from densesusp.config import SweepConfig
 
+    from densesusp import config_rules
+
+    if args.midpoint and max(args.dt_max) > config_rules.IMPLICIT_FRICTION_MIDPOINT_DT_MAX:
+        # measuring beyond the rule is what the rule rests on (docs/implicit.md): lift it in this process only
+        print(f"note: dt_max above the midpoint rule's {config_rules.IMPLICIT_FRICTION_MIDPOINT_DT_MAX:g}, lifted here")
+        config_rules.IMPLICIT_FRICTION_MIDPOINT_DT_MAX = max(args.dt_max)
     verlet_dt = args.verlet_dt or SweepConfig(rates=[args.rate]).timestep(0, args.friction)
     common = dict(friction=args.friction, verlet_dt=verlet_dt)
     # warm-up: compile everything
     run_window(st, "verlet", 20 * args.rate * verlet_dt, args.threads, args.rate, **common)
     rows = [run_window(st, "verlet", args.strain, args.threads, args.rate, **common)]
     rows[0]["integrator"] = f"verlet, Δt {verlet_dt:g}"
+
+    def save(rows):  # after every row: a long run interrupted keeps what it measured
+        if args.json:
+            import json
+
+            with open(args.json, "w") as fh:
+                json.dump(rows, fh, indent=1, default=float)
+
+    save(rows)
     if args.lammps:
         rows.append(lammps_window(st, args.strain, args.rate, args.friction, verlet_dt))
-    for f in args.fractions:
+    for f, dt_max in [(f, d) for f in args.fractions for d in args.dt_max]:
         for pc in args.preconditioners:
             for tol in args.cg_tolerances:
-                kw = dict(adapt_fraction=f, dt_max=args.dt_max, cg_tolerance=tol,
+                kw = dict(adapt_fraction=f, dt_max=dt_max, cg_tolerance=tol,
                           drift="rfd" if args.drift else "midpoint" if args.midpoint else "none", **common)
                 if pc is not None:
                     kw["cg_preconditioner"] = pc
                 warm = run_window(st, "implicit", 0.1 * args.strain, args.threads, args.rate, **kw)
                 r = run_window(st, "implicit", args.strain, args.threads, args.rate, timestep=warm["dt_last"], **kw)
                 extra = " + drift" if args.drift else " + midpoint" if args.midpoint else ""
-                r["integrator"] = (f"implicit{extra}, adapt_fraction {f:g}, {pc or 'default preconditioner'}, "
-                                   f"cg_tolerance {tol:g}")
+                r["integrator"] = (f"implicit{extra}, adapt_fraction {f:g}, dt_max {dt_max:g}, "
+                                   f"{pc or 'default preconditioner'}, cg_tolerance {tol:g}")
                 rows.append(r)
+                save(rows)
     base = rows[0]["strain_per_s"]
     print(f"N = {st.n}, φ = {st.n * np.pi / 6 / st.box.volume:.3g}, γ̇ = {args.rate:g}, "
           f"{'frictional' if args.friction else 'frictionless'}, {args.threads} thread(s), strain window "
-          f"{args.strain:g} from strain {st.strain:.3g}, dt_max {args.dt_max:g}")
+          f"{args.strain:g} from strain {st.strain:.3g}")
     print()
     print("| integrator | steps | mean Δt | CG its/step | µs/step | strain/s | × Verlet | η (window mean ± block s.e.) |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['integrator']} | {r['steps']} | {r['dt']:.3g} | {r['cg']:.1f} | {r['us_per_step']:.0f} | "
               f"{r['strain_per_s']:.4g} | {r['strain_per_s'] / base:.2f} | {r['eta']:.2f} ± {r['eta_sd']:.2f} |")
+    if "cpu" not in rows[0]:
+        return
+    print()  # CPU time is the trustworthy clock on a shared machine; the contact network against Verlet's
+    print("| integrator | CPU s | strain/CPU s | × Verlet (CPU) | P | contacts/particle | sliding fraction | "
+          "mean overlap | max overlap |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    cbase = rows[0]["strain_per_cpu_s"]
+
+    def pm(r, key, fmt):
+        m, e = r.get(key, (float("nan"), float("nan")))
+        return f"{m:{fmt}} ± {e:{fmt}}"
+
+    for r in rows:
+        if "cpu" not in r:
+            continue
+        print(f"| {r['integrator']} | {r['cpu']:.1f} | {r['strain_per_cpu_s']:.4g} | "
+              f"{r['strain_per_cpu_s'] / cbase:.2f} | {pm(r, 'pressure', '.1f')} | {pm(r, 'contacts', '.3f')} | "
+              f"{pm(r, 'sliding_fraction', '.3f')} | {pm(r, 'mean_overlap', '.2e')} | {pm(r, 'max_overlap', '.3f')} |")
 
 
 if __name__ == "__main__":
