@@ -161,6 +161,7 @@ def main(argv=None):
     ap.add_argument("--lammps", action="store_true", help="add LAMMPS (1 rank) on the same state and window")
     ap.add_argument("--verlet-dt", type=float, default=None,
                     help="Verlet's Δt (default: 2e-5 at γ̇ >= 2 or with friction, else min(1e-4, 2e-4/γ̇))")
+    ap.add_argument("--seed", type=int, default=None, help="the Brownian seed (default: the start state's)")
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
     args = ap.parse_args(argv)
     import numba
@@ -171,6 +172,8 @@ def main(argv=None):
 
         st = load_start(args.start)
         st.step = 0
+        if args.seed is not None:
+            st.seed = args.seed
     else:
         st = sheared_state(args.n, args.rate, args.preshear, args.threads)
     from densesusp.config import SweepConfig
