@@ -14,7 +14,12 @@ wall-second, ratio to Verlet, mean Δt, mean CG iterations, mean viscosity over 
 friction run, which carries the contact history); Verlet then runs at Δt = 2e-5, its stability limit with friction.
 Below γ̇ = 10 the implicit step with friction needs ``--midpoint`` (``[run.implicit] drift = "midpoint"``) with ``--dt-max`` ≤ 1e-3,
 or ``--drift`` (``drift = "rfd"``) with ``--dt-max`` ≤ 2.5e-4.
-All timings in one process, interleaved, so the ratio is meaningful on a shared machine.
+All timings in one process, interleaved, so the ratio is meaningful on a shared machine. A second table gives the
+CPU (process) time, strain per CPU second and its ratio to Verlet (the clock to trust on a loaded machine), and the
+window means ± block errors of P, contacts per particle (2 × pairs / N), the sliding fraction and the mean and max
+overlap (with friction). Several ``--dt-max`` values run in turn (above the midpoint rule's 1e-3 the bench lifts
+that rule in its own process, to measure beyond it); ``--seed`` replaces the start state's Brownian seed;
+``--json`` writes the rows after every run.
 """
 
 from __future__ import annotations
