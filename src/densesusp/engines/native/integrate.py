@@ -18,6 +18,19 @@ import math
 from numba import njit, prange
 
 
+@njit(inline="always", cache=True)
+def _half_kick(vel, omg, force, torque, i, half, inv_mass, inv_inertia, inv_masses, inv_inertias):
+    """v_i += (Δt/2m) F_i, ω_i += (Δt/2I) τ_i with the one size's scalars or (``inv_masses`` not None) the i-th."""
+    if inv_masses is None:
+        for d in range(3):
+            vel[i, d] += half * inv_mass * force[i, d]
+            omg[i, d] += half * inv_inertia * torque[i, d]
+    else:
+        for d in range(3):
+            vel[i, d] += half * inv_masses[i] * force[i, d]
+            omg[i, d] += half * inv_inertias[i] * torque[i, d]
+
+
 @njit(parallel=True, cache=True)
 def kick_drift(pos, vel, omg, force, torque, disp, dt, inv_mass, inv_inertia, lx, ly, lz, shift, rate,
                inv_masses=None, inv_inertias=None):
@@ -27,14 +40,7 @@ def kick_drift(pos, vel, omg, force, torque, disp, dt, inv_mass, inv_inertia, lx
     worst = 0.0
     worst_total = 0.0
     for i in prange(n):
-        if inv_masses is None:
-            for d in range(3):
-                vel[i, d] += half * inv_mass * force[i, d]
-                omg[i, d] += half * inv_inertia * torque[i, d]
-        else:
-            for d in range(3):
-                vel[i, d] += half * inv_masses[i] * force[i, d]
-                omg[i, d] += half * inv_inertias[i] * torque[i, d]
+        _half_kick(vel, omg, force, torque, i, half, inv_mass, inv_inertia, inv_masses, inv_inertias)
         dx = dt * vel[i, 0]
         dy = dt * vel[i, 1]
         dz = dt * vel[i, 2]
@@ -73,14 +79,7 @@ def kick_drift(pos, vel, omg, force, torque, disp, dt, inv_mass, inv_inertia, lx
 def kick(vel, omg, force, torque, dt, inv_mass, inv_inertia, inv_masses=None, inv_inertias=None):
     half = 0.5 * dt
     for i in prange(vel.shape[0]):
-        if inv_masses is None:
-            for d in range(3):
-                vel[i, d] += half * inv_mass * force[i, d]
-                omg[i, d] += half * inv_inertia * torque[i, d]
-        else:
-            for d in range(3):
-                vel[i, d] += half * inv_masses[i] * force[i, d]
-                omg[i, d] += half * inv_inertias[i] * torque[i, d]
+        _half_kick(vel, omg, force, torque, i, half, inv_mass, inv_inertia, inv_masses, inv_inertias)
 
 
 @njit(parallel=True, cache=True)

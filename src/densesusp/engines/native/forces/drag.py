@@ -43,42 +43,28 @@ def one_body_and_reduce(pos, vel, omg, force_buf, torque_buf, force, torque, eta
             tx += torque_buf[c, i, 0]
             ty += torque_buf[c, i, 1]
             tz += torque_buf[c, i, 2]
+        zt, zr, at, ar = zeta_t, zeta_r, amp_t, amp_r
         if radii is not None:  # unequal spheres: each one's drag and noise
             ai = radii[i]
             zt = 6.0 * math.pi * eta0 * ai
             zr = 8.0 * math.pi * eta0 * ai * ai * ai
-            if drag_on:
-                fx -= zt * (vel[i, 0] - rate * pos[i, 2])
-                fy -= zt * vel[i, 1]
-                fz -= zt * vel[i, 2]
-                tx -= zr * omg[i, 0]
-                ty -= zr * (omg[i, 1] - half_rate)
-                tz -= zr * omg[i, 2]
-            if use_noise:
-                key = counter_key(seed, step, STREAM_PARTICLE, tags[i])
-                at = math.sqrt(2.0 * kT * zt / dt)
-                ar = math.sqrt(2.0 * kT * zr / dt)
-                fx += at * unit_uniform(key, 0)
-                fy += at * unit_uniform(key, 1)
-                fz += at * unit_uniform(key, 2)
-                tx += ar * unit_uniform(key, 3)
-                ty += ar * unit_uniform(key, 4)
-                tz += ar * unit_uniform(key, 5)
-        elif drag_on:
-            fx -= zeta_t * (vel[i, 0] - rate * pos[i, 2])
-            fy -= zeta_t * vel[i, 1]
-            fz -= zeta_t * vel[i, 2]
-            tx -= zeta_r * omg[i, 0]
-            ty -= zeta_r * (omg[i, 1] - half_rate)
-            tz -= zeta_r * omg[i, 2]
-        if use_noise and radii is None:
+            at = math.sqrt(2.0 * kT * zt / dt) if kT > 0.0 else 0.0
+            ar = math.sqrt(2.0 * kT * zr / dt) if kT > 0.0 else 0.0
+        if drag_on:
+            fx -= zt * (vel[i, 0] - rate * pos[i, 2])
+            fy -= zt * vel[i, 1]
+            fz -= zt * vel[i, 2]
+            tx -= zr * omg[i, 0]
+            ty -= zr * (omg[i, 1] - half_rate)
+            tz -= zr * omg[i, 2]
+        if use_noise:
             key = counter_key(seed, step, STREAM_PARTICLE, tags[i])  # by particle ID
-            fx += amp_t * unit_uniform(key, 0)
-            fy += amp_t * unit_uniform(key, 1)
-            fz += amp_t * unit_uniform(key, 2)
-            tx += amp_r * unit_uniform(key, 3)
-            ty += amp_r * unit_uniform(key, 4)
-            tz += amp_r * unit_uniform(key, 5)
+            fx += at * unit_uniform(key, 0)
+            fy += at * unit_uniform(key, 1)
+            fz += at * unit_uniform(key, 2)
+            tx += ar * unit_uniform(key, 3)
+            ty += ar * unit_uniform(key, 4)
+            tz += ar * unit_uniform(key, 5)
         force[i, 0] = fx
         force[i, 1] = fy
         force[i, 2] = fz

@@ -254,63 +254,52 @@ def _pair_kernel(pos, vel, omg, tags, radii, row_start, neighbors, lx, ly, lz, s
                 acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # F on i, τ on i, τ on j
                 rep_on = use_rep and r < r_yuk
                 if radii is None:  # spheres of one size (a numba specialisation of its own)
-                    if use_lub and r < r_lub:
-                        xi_eff = max(h / a, xi_in)
-                        a_sq, a_sh, a_pu = resistances(xi_eff, eta0, a)
-                        if pres is not None:
-                            pn[q, 0] = nx
-                            pn[q, 1] = ny
-                            pn[q, 2] = nz
-                            ph[q] = h
-                            pk[q] = k
-                            pres[q, 0] = a_sq
-                            pres[q, 1] = a_sh
-                            pres[q, 2] = a_pu
-                        dvx = vel[j, 0] - vel[i, 0] - k * vrate
-                        dvy = vel[j, 1] - vel[i, 1]
-                        dvz = vel[j, 2] - vel[i, 2]
-                        lub = lubrication_pair(nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
-                                               omg[j, 0], omg[j, 1], omg[j, 2], a, rate, a_sq, a_sh, a_pu)
-                        acc = _add9(acc, lub)
-                        _book(vb, pb, want_virial, want_particle, F_LUB, i, j, dx, dy, dz, lub[0], lub[1], lub[2])
-                        if use_brown:
-                            bro = brownian_pair_ids(tags[i], tags[j], n, seed, step, nx, ny, nz, a,
-                                                    math.sqrt(noise * a_sq), math.sqrt(noise * a_sh),
-                                                    math.sqrt(noise * a_pu))
-                            acc = _add9(acc, bro)
-                            _book(vb, pb, want_virial, want_particle, F_BROWN, i, j, dx, dy, dz, bro[0], bro[1],
-                                  bro[2])
+                    lub_on = use_lub and r < r_lub
+                    xi = h / a
                 else:  # unequal spheres (lubrication.py): h = r − a_i − a_j, ξ = h/ā, cut at h_out min(a_i, a_j)/a
                     ai = radii[i]
                     aj = radii[j]
                     h = r - ai - aj
-                    if use_lub and h < h_lub * min(ai, aj):
-                        xi_eff = max(h / (0.5 * (ai + aj)), xi_in)
+                    lub_on = use_lub and h < h_lub * min(ai, aj)
+                    xi = h / (0.5 * (ai + aj))
+                    rep_on = use_rep and h < h_yuk
+                if lub_on:
+                    xi_eff = max(xi, xi_in)
+                    if radii is None:
+                        a_sq, a_sh, a_pu = resistances(xi_eff, eta0, a)
+                    else:
                         a_sq, a_sh, a_pu = resistances_sized(xi_eff, eta0, ai, aj)
-                        if pres is not None:
-                            pn[q, 0] = nx
-                            pn[q, 1] = ny
-                            pn[q, 2] = nz
-                            ph[q] = h
-                            pk[q] = k
-                            pres[q, 0] = a_sq
-                            pres[q, 1] = a_sh
-                            pres[q, 2] = a_pu
-                        dvx = vel[j, 0] - vel[i, 0] - k * vrate
-                        dvy = vel[j, 1] - vel[i, 1]
-                        dvz = vel[j, 2] - vel[i, 2]
+                    if pres is not None:
+                        pn[q, 0] = nx
+                        pn[q, 1] = ny
+                        pn[q, 2] = nz
+                        ph[q] = h
+                        pk[q] = k
+                        pres[q, 0] = a_sq
+                        pres[q, 1] = a_sh
+                        pres[q, 2] = a_pu
+                    dvx = vel[j, 0] - vel[i, 0] - k * vrate
+                    dvy = vel[j, 1] - vel[i, 1]
+                    dvz = vel[j, 2] - vel[i, 2]
+                    if radii is None:
+                        lub = lubrication_pair(nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
+                                               omg[j, 0], omg[j, 1], omg[j, 2], a, rate, a_sq, a_sh, a_pu)
+                    else:
                         lub = lubrication_pair_sized(nx, ny, nz, h, dvx, dvy, dvz, omg[i, 0], omg[i, 1], omg[i, 2],
                                                      omg[j, 0], omg[j, 1], omg[j, 2], ai, aj, rate, a_sq, a_sh, a_pu)
-                        acc = _add9(acc, lub)
-                        _book(vb, pb, want_virial, want_particle, F_LUB, i, j, dx, dy, dz, lub[0], lub[1], lub[2])
-                        if use_brown:
+                    acc = _add9(acc, lub)
+                    _book(vb, pb, want_virial, want_particle, F_LUB, i, j, dx, dy, dz, lub[0], lub[1], lub[2])
+                    if use_brown:
+                        if radii is None:
+                            bro = brownian_pair_ids(tags[i], tags[j], n, seed, step, nx, ny, nz, a,
+                                                    math.sqrt(noise * a_sq), math.sqrt(noise * a_sh),
+                                                    math.sqrt(noise * a_pu))
+                        else:
                             bro = brownian_pair_ids_sized(tags[i], tags[j], n, seed, step, nx, ny, nz, ai, aj,
                                                           math.sqrt(noise * a_sq), math.sqrt(noise * a_sh),
                                                           math.sqrt(noise * a_pu))
-                            acc = _add9(acc, bro)
-                            _book(vb, pb, want_virial, want_particle, F_BROWN, i, j, dx, dy, dz, bro[0], bro[1],
-                                  bro[2])
-                    rep_on = use_rep and h < h_yuk
+                        acc = _add9(acc, bro)
+                        _book(vb, pb, want_virial, want_particle, F_BROWN, i, j, dx, dy, dz, bro[0], bro[1], bro[2])
                 fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz = acc
                 if rep_on:
                     f = -yukawa_magnitude(h, yuk_a, yuk_kappa)
