@@ -38,8 +38,11 @@ PHI_JAMMING = 0.64
 
 
 @njit(cache=True)
-def overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force):
-    """Harmonic overlap forces −∂U/∂r_i into ``force``; returns (U, smallest pair distance within the list)."""
+def overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force, radii=None):
+    """Harmonic overlap forces −∂U/∂r_i into ``force``; returns (U, smallest pair distance within the list).
+
+    ``radii`` (several sizes; None for one: its own numba specialisation): σ_ij = ``sigma`` (a_i + a_j), and the
+    smallest distance is returned as r / (a_i + a_j)."""
     force[:] = 0.0
     energy = 0.0
     r_min = np.inf
@@ -50,12 +53,18 @@ def overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force):
             dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2],
                                           lx, ly, lz, 0.0)
             r = math.sqrt(dx * dx + dy * dy + dz * dz)
-            r_min = min(r_min, r)
-            if r >= sigma or r == 0.0:
+            if radii is None:
+                s = sigma
+                r_min = min(r_min, r)
+            else:
+                contact = radii[i] + radii[j]
+                s = sigma * contact
+                r_min = min(r_min, r / contact)
+            if r >= s or r == 0.0:
                 continue
-            x = 1.0 - r / sigma
+            x = 1.0 - r / s
             energy += 0.5 * x * x
-            f = x / (sigma * r)  # |F| / r, F on j along +d
+            f = x / (s * r)  # |F| / r, F on j along +d
             force[j, 0] += f * dx
             force[j, 1] += f * dy
             force[j, 2] += f * dz
@@ -63,36 +72,6 @@ def overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force):
             force[i, 1] -= f * dy
             force[i, 2] -= f * dz
     return energy, r_min
-
-
-@njit(cache=True)
-def overlap_forces_sized(pos, row_start, neighbors, lx, ly, lz, radii, scale, force):
-    """As :func:`overlap_forces` with σ_ij = ``scale`` (a_i + a_j); returns (U, smallest r / (a_i + a_j))."""
-    force[:] = 0.0
-    energy = 0.0
-    ratio_min = np.inf
-    n = pos.shape[0]
-    for i in range(n):
-        for q in range(row_start[i], row_start[i + 1]):
-            j = neighbors[q]
-            dx, dy, dz, k = minimum_image(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2],
-                                          lx, ly, lz, 0.0)
-            r = math.sqrt(dx * dx + dy * dy + dz * dz)
-            contact = radii[i] + radii[j]
-            ratio_min = min(ratio_min, r / contact)
-            sigma = scale * contact
-            if r >= sigma or r == 0.0:
-                continue
-            x = 1.0 - r / sigma
-            energy += 0.5 * x * x
-            f = x / (sigma * r)
-            force[j, 0] += f * dx
-            force[j, 1] += f * dy
-            force[j, 2] += f * dz
-            force[i, 0] -= f * dx
-            force[i, 1] -= f * dy
-            force[i, 2] -= f * dz
-    return energy, ratio_min
 
 
 def random_nonoverlapping_state_positions(n_particles: int, volume_fraction: float, seed: int | list = 1,
@@ -122,9 +101,7 @@ def random_nonoverlapping_state_positions(n_particles: int, volume_fraction: flo
     lx, ly, lz = box.lx, box.ly, box.lz
 
     def evaluate():
-        if radii is None:
-            return overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force)
-        return overlap_forces_sized(pos, row_start, neighbors, lx, ly, lz, radii, sigma, force)
+        return overlap_forces(pos, row_start, neighbors, lx, ly, lz, sigma, force, radii)
 
     def rebuild():
         box.wrap(pos)
